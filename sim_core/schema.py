@@ -1,0 +1,245 @@
+"""Typed, frozen, validated configuration dataclasses, read from YAML and ROS parameters alike.
+
+A config class is a frozen dataclass whose fields are declared with :func:`param`, which records a
+description, a unit and bounds. :func:`from_mapping` builds an instance from plain data (a YAML
+mapping, or ROS parameters gathered into a dict), rejecting unknown keys, missing fields, wrong
+types and out-of-bound values with a :class:`~sim_core.errors.ConfigError` that names the field,
+the value and what was expected. Direct construction validates the same bounds (``__post_init__``
+of :class:`Validated`). The same metadata later produces ROS parameter descriptors, so one schema
+serves both front ends.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Literal, TypeVar, get_args, get_origin
+
+import yaml
+
+from sim_core.errors import ConfigError
+
+T = TypeVar("T")
+
+_MISSING = dataclasses.MISSING
+
+
+def param(
+    default: Any = _MISSING,
+    *,
+    description: str,
+    unit: str = "",
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+) -> Any:
+    """Declare a config field with its description, unit and bounds (``gt``/``ge``/``lt``/``le``)."""
+    metadata = {"description": description, "unit": unit, "gt": gt, "ge": ge, "lt": lt, "le": le}
+    if isinstance(default, list | dict):
+        raise TypeError("use tuples, not mutable defaults, in config dataclasses")
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def bounds_text(meta: Mapping[str, Any]) -> str:
+    """Human text of a field's bounds, e.g. ``> 0`` or ``>= 0 and < 1``."""
+    parts = [
+        f"{op} {meta[key]:g}"
+        for key, op in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
+        if meta.get(key) is not None
+    ]
+    return " and ".join(parts)
+
+
+def _expected(meta: Mapping[str, Any], kind: str) -> str:
+    text = kind
+    bounds = bounds_text(meta)
+    if bounds:
+        text += " " + bounds
+    if meta.get("unit"):
+        text += f" ({meta['unit']})"
+    return text
+
+
+def _fail(where: str, value: Any, expected: str) -> ConfigError:
+    return ConfigError(f"{where} = {value!r}: expected {expected}")
+
+
+def _check_number(where: str, value: float, meta: Mapping[str, Any], kind: str) -> None:
+    if not math.isfinite(value):
+        raise _fail(where, value, _expected(meta, f"a finite {kind}"))
+    ok = (
+        (meta.get("gt") is None or value > meta["gt"])
+        and (meta.get("ge") is None or value >= meta["ge"])
+        and (meta.get("lt") is None or value < meta["lt"])
+        and (meta.get("le") is None or value <= meta["le"])
+    )
+    if not ok:
+        raise _fail(where, value, _expected(meta, f"a {kind}"))
+
+
+def _convert(where: str, value: Any, hint: Any, meta: Mapping[str, Any]) -> Any:
+    """Convert plain data ``value`` to type ``hint``, validating it; ``where`` names it in errors."""
+    origin = get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in get_args(hint) if a is not type(None)]
+        if value is None:
+            if type(None) in get_args(hint):
+                return None
+            raise _fail(where, value, _expected(meta, "a value"))
+        return _convert(where, value, args[0], meta)
+    if origin is Literal:
+        choices = get_args(hint)
+        if value not in choices:
+            raise _fail(where, value, "one of " + ", ".join(repr(c) for c in choices))
+        return value
+    if origin is tuple:
+        args = get_args(hint)
+        if not isinstance(value, list | tuple):
+            raise _fail(where, value, "a list")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(
+                _convert(f"{where}[{i}]", item, args[0], meta) for i, item in enumerate(value)
+            )
+        if len(value) != len(args):
+            raise _fail(where, value, f"a list of {len(args)} items")
+        return tuple(
+            _convert(f"{where}[{i}]", item, arg, meta)
+            for i, (item, arg) in enumerate(zip(value, args, strict=True))
+        )
+    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+        if dataclasses.is_dataclass(value) and isinstance(value, hint):
+            return value
+        return from_mapping(hint, value, where)
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise _fail(where, value, "true or false")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _fail(where, value, _expected(meta, "an integer"))
+        _check_number(where, value, meta, "integer")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise _fail(where, value, _expected(meta, "a number"))
+        _check_number(where, float(value), meta, "number")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise _fail(where, value, "a string")
+        return value
+    raise TypeError(f"unsupported config type {hint!r} at {where}")
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def from_mapping(cls: type[T], data: Any, where: str = "") -> T:
+    """Build config dataclass ``cls`` from a mapping, validating every field.
+
+    Raises :class:`ConfigError` for a non-mapping, unknown keys, missing required fields, wrong
+    types and out-of-bound values; the message starts with the dotted path of the field.
+    """
+    label = where or cls.__name__
+    if not isinstance(data, Mapping):
+        raise _fail(label, data, f"a mapping of {cls.__name__} fields")
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"{label}: unknown key {unknown[0]!r}; expected one of: " + ", ".join(sorted(fields))
+        )
+    hints = _hints(cls)
+    kwargs: dict[str, Any] = {}
+    for name, field in fields.items():
+        path = f"{where}.{name}" if where else name
+        if name not in data:
+            if field.default is _MISSING and field.default_factory is _MISSING:
+                meta = field.metadata
+                raise ConfigError(
+                    f"{path}: missing; expected {_expected(meta, meta.get('description', 'a value'))}"
+                )
+            continue
+        kwargs[name] = _convert(path, data[name], hints[name], field.metadata)
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:  # from __post_init__: messages start with the field name
+        if where:
+            raise ConfigError(f"{where}.{exc}") from None
+        raise
+
+
+def to_mapping(obj: Any) -> Any:
+    """Plain data (dicts, lists, numbers, strings) of a config dataclass, for YAML and JSON."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_mapping(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, tuple | list):
+        return [to_mapping(item) for item in obj]
+    return obj
+
+
+class Validated:
+    """Mixin for frozen config dataclasses: checks declared bounds on direct construction too."""
+
+    def __post_init__(self) -> None:
+        hints = _hints(type(self))
+        for field in dataclasses.fields(self):  # type: ignore[arg-type]
+            value = getattr(self, field.name)
+            hint = hints[field.name]
+            if hint in (float, int) and not isinstance(value, bool):
+                _check_number(field.name, float(value), field.metadata, "number")
+        self.validate()
+
+    def validate(self) -> None:
+        """Cross-field checks; override and raise :class:`ConfigError`."""
+
+
+class _Yaml12Loader(yaml.SafeLoader):
+    """SafeLoader that reads ``1e-3`` and ``7.1e10`` as floats, as YAML 1.2 does (PyYAML's 1.1
+    resolver would make them strings)."""
+
+
+_Yaml12Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+        |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
+
+
+def load_yaml(path: str | Path) -> Any:
+    """Read a YAML file, turning unreadable or malformed files into a one-line ConfigError."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        return yaml.load(text, Loader=_Yaml12Loader)  # noqa: S506 (a SafeLoader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(f"{path}: malformed YAML{at}: {problem}") from None
+
+
+def load_config(cls: type[T], path: str | Path) -> T:
+    """Load and validate config ``cls`` from a YAML file; errors are prefixed with the file name."""
+    data = load_yaml(path)
+    try:
+        return from_mapping(cls, data)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
