@@ -21,7 +21,7 @@ class ConfigError(HybridTunnelError):
 
 
 class DataError(HybridTunnelError):
-    """A data file (mode shapes, targets, profiles, bags, model artifacts) is unreadable or wrong."""
+    """A data file (mode shapes, targets, profiles, bags, model artifacts) is unreadable/wrong."""
 
     exit_code = 3
 

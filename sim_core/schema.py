@@ -39,7 +39,7 @@ def param(
     lt: float | None = None,
     le: float | None = None,
 ) -> Any:
-    """Declare a config field with its description, unit and bounds (``gt``/``ge``/``lt``/``le``)."""
+    """Declare a config field with description, unit and bounds (``gt``/``ge``/``lt``/``le``)."""
     metadata = {"description": description, "unit": unit, "gt": gt, "ge": ge, "lt": lt, "le": le}
     if isinstance(default, list | dict):
         raise TypeError("use tuples, not mutable defaults, in config dataclasses")
@@ -84,15 +84,15 @@ def _check_number(where: str, value: float, meta: Mapping[str, Any], kind: str) 
 
 
 def _convert(where: str, value: Any, hint: Any, meta: Mapping[str, Any]) -> Any:
-    """Convert plain data ``value`` to type ``hint``, validating it; ``where`` names it in errors."""
+    """Convert plain ``value`` to type ``hint``, validating it; ``where`` names it in errors."""
     origin = get_origin(hint)
     if origin in (typing.Union, types.UnionType):
-        args = [a for a in get_args(hint) if a is not type(None)]
+        members = [a for a in get_args(hint) if a is not type(None)]
         if value is None:
             if type(None) in get_args(hint):
                 return None
             raise _fail(where, value, _expected(meta, "a value"))
-        return _convert(where, value, args[0], meta)
+        return _convert(where, value, members[0], meta)
     if origin is Literal:
         choices = get_args(hint)
         if value not in choices:
@@ -103,9 +103,7 @@ def _convert(where: str, value: Any, hint: Any, meta: Mapping[str, Any]) -> Any:
         if not isinstance(value, list | tuple):
             raise _fail(where, value, "a list")
         if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(
-                _convert(f"{where}[{i}]", item, args[0], meta) for i, item in enumerate(value)
-            )
+            return tuple(_convert(f"{where}[{i}]", v, args[0], meta) for i, v in enumerate(value))
         if len(value) != len(args):
             raise _fail(where, value, f"a list of {len(args)} items")
         return tuple(
@@ -163,9 +161,8 @@ def from_mapping(cls: type[T], data: Any, where: str = "") -> T:
         if name not in data:
             if field.default is _MISSING and field.default_factory is _MISSING:
                 meta = field.metadata
-                raise ConfigError(
-                    f"{path}: missing; expected {_expected(meta, meta.get('description', 'a value'))}"
-                )
+                what = _expected(meta, meta.get("description", "a value"))
+                raise ConfigError(f"{path}: missing; expected {what}")
             continue
         kwargs[name] = _convert(path, data[name], hints[name], field.metadata)
     try:
@@ -228,7 +225,7 @@ def load_yaml(path: str | Path) -> Any:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror or exc}") from None
     try:
-        return yaml.load(text, Loader=_Yaml12Loader)  # noqa: S506 (a SafeLoader)
+        return yaml.load(text, Loader=_Yaml12Loader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -50,9 +50,13 @@ class Material(Validated):
 class ThesisSection(Validated):
     """Cross-section as the thesis specifies it (Tables 4.16 and 4.18)."""
 
-    i_yy_m4: float = param(description="flap-bending area moment (about the chord line)", unit="m^4", gt=0)
+    i_yy_m4: float = param(
+        description="flap-bending area moment (about the chord line)", unit="m^4", gt=0
+    )
     j_m4: float = param(description="torsion constant", unit="m^4", gt=0)
-    i_zz_m4: float = param(description="lag-bending area moment (about the vertical)", unit="m^4", gt=0)
+    i_zz_m4: float = param(
+        description="lag-bending area moment (about the vertical)", unit="m^4", gt=0
+    )
     area_m2: float = param(description="cross-section area", unit="m^2", gt=0)
     density_kg_m3: float = param(description="density", unit="kg/m^3", gt=0)
     elastic_axis_chord: float | None = param(
@@ -67,16 +71,24 @@ class ThesisSection(Validated):
 class SectionProperties(Validated):
     """Stiffness and mass per length of one beam segment (the canonical, direct form)."""
 
-    ei_flap_nm2: float = param(description="out-of-plane (flap) bending stiffness EI_x", unit="N m^2", gt=0)
-    ei_lag_nm2: float = param(description="in-plane (lag) bending stiffness EI_z", unit="N m^2", gt=0)
+    ei_flap_nm2: float = param(
+        description="out-of-plane (flap) bending stiffness EI_x", unit="N m^2", gt=0
+    )
+    ei_lag_nm2: float = param(
+        description="in-plane (lag) bending stiffness EI_z", unit="N m^2", gt=0
+    )
     gj_nm2: float = param(description="torsional stiffness GJ", unit="N m^2", gt=0)
     mass_per_length_kg_m: float = param(description="mass per length", unit="kg/m", gt=0)
     torsional_inertia_kg_m: float = param(
-        description="torsional mass moment of inertia per length about the mass axis", unit="kg m", gt=0
+        description="torsional mass moment of inertia per length about the mass axis",
+        unit="kg m",
+        gt=0,
     )
     ea_n: float | None = param(
-        None, description="axial stiffness EA (default: 1e4 x EI_lag / chord^2, effectively rigid)",
-        unit="N", gt=0,
+        None,
+        description="axial stiffness EA (default: 1e4 x EI_lag / chord^2, effectively rigid)",
+        unit="N",
+        gt=0,
     )
     flap_rotary_inertia_kg_m: float = param(
         0.0, description="rotary inertia per length of flap bending (about X)", unit="kg m", ge=0
@@ -106,9 +118,15 @@ class PointInertia(Validated):
 
     span_m: float = param(description="span station from the root", unit="m", ge=0)
     mass_kg: float = param(0.0, description="translational mass", unit="kg", ge=0)
-    ixx_kg_m2: float = param(0.0, description="rotary inertia about X (flap rotation)", unit="kg m^2", ge=0)
-    iyy_kg_m2: float = param(0.0, description="rotary inertia about Y (torsion)", unit="kg m^2", ge=0)
-    izz_kg_m2: float = param(0.0, description="rotary inertia about Z (lag rotation)", unit="kg m^2", ge=0)
+    ixx_kg_m2: float = param(
+        0.0, description="rotary inertia about X (flap rotation)", unit="kg m^2", ge=0
+    )
+    iyy_kg_m2: float = param(
+        0.0, description="rotary inertia about Y (torsion)", unit="kg m^2", ge=0
+    )
+    izz_kg_m2: float = param(
+        0.0, description="rotary inertia about Z (lag rotation)", unit="kg m^2", ge=0
+    )
 
 
 @dataclass(frozen=True)
@@ -118,7 +136,9 @@ class BeamConfig(Validated):
     name: str = param(description="name of this wing")
     chord_m: float = param(description="chord", unit="m", gt=0)
     elastic_axis_chord: float = param(
-        description="default elastic axis (beam reference line), fraction of chord from the LE", ge=0, le=1
+        description="default elastic axis (beam reference line), fraction of chord from the LE",
+        ge=0,
+        le=1,
     )
     mass_axis_chord: float = param(
         description="default mass axis, fraction of chord from the LE", ge=0, le=1
@@ -149,12 +169,20 @@ class BeamConfig(Validated):
     def axis_offsets_m(self, index: int) -> tuple[float, float]:
         """(elastic axis, mass axis) of segment ``index`` in metres aft of the leading edge."""
         section = self.segments[index].section
-        ea = section.elastic_axis_chord if section.elastic_axis_chord is not None else self.elastic_axis_chord
-        ma = section.mass_axis_chord if section.mass_axis_chord is not None else self.mass_axis_chord
+        ea = (
+            section.elastic_axis_chord
+            if section.elastic_axis_chord is not None
+            else self.elastic_axis_chord
+        )
+        ma = (
+            section.mass_axis_chord if section.mass_axis_chord is not None else self.mass_axis_chord
+        )
         return ea * self.chord_m, ma * self.chord_m
 
 
-def _section_from_thesis(data: Mapping[str, Any], material: Material, where: str) -> SectionProperties:
+def _section_from_thesis(
+    data: Mapping[str, Any], material: Material, where: str
+) -> SectionProperties:
     thesis = from_mapping(ThesisSection, data, where)
     e, g, rho = material.youngs_modulus_pa, material.shear_modulus_pa, thesis.density_kg_m3
     return SectionProperties(
@@ -173,7 +201,9 @@ def _section_from_thesis(data: Mapping[str, Any], material: Material, where: str
 
 def _segment(data: Any, material: Material | None, where: str) -> Segment:
     if not isinstance(data, Mapping):
-        raise ConfigError(f"{where} = {data!r}: expected a mapping with length_m and section properties")
+        raise ConfigError(
+            f"{where} = {data!r}: expected a mapping with length_m and section properties"
+        )
     keys = set(data) - {"length_m"} - _AXIS_KEYS
     thesis, direct = keys & _THESIS_KEYS, keys & _DIRECT_KEYS
     if thesis and direct:
@@ -182,7 +212,9 @@ def _segment(data: Any, material: Material | None, where: str) -> Segment:
             f"({', '.join(sorted(direct))}); expected one form per segment"
         )
     if "length_m" not in data:
-        raise ConfigError(f"{where}.length_m: missing; expected segment length along the span > 0 (m)")
+        raise ConfigError(
+            f"{where}.length_m: missing; expected segment length along the span > 0 (m)"
+        )
     section_data = {k: v for k, v in data.items() if k != "length_m"}
     if thesis:
         if material is None:
@@ -206,7 +238,9 @@ def beam_config_from_mapping(data: Any, where: str = "") -> BeamConfig:
         material = from_mapping(Material, data.pop("material"), "material")
     raw_segments = data.get("segments")
     if not isinstance(raw_segments, list):
-        raise ConfigError(f"segments = {raw_segments!r}: expected a list of segments from root to tip")
+        raise ConfigError(
+            f"segments = {raw_segments!r}: expected a list of segments from root to tip"
+        )
     data["segments"] = [_segment(s, material, f"segments[{i}]") for i, s in enumerate(raw_segments)]
     return from_mapping(BeamConfig, data)
 

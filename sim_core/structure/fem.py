@@ -23,7 +23,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from sim_core.errors import ConfigError
 from sim_core.structure.beam_config import BeamConfig
@@ -52,8 +52,17 @@ def hermite(xi: float, length: float) -> tuple[NDArray[np.float64], NDArray[np.f
             length * (-(xi**2) + xi**3),
         ]
     )
-    dn = np.array([-6 * xi + 6 * xi**2, length * (1 - 4 * xi + 3 * xi**2), 6 * xi - 6 * xi**2,
-                   length * (-2 * xi + 3 * xi**2)]) / length
+    dn = (
+        np.array(
+            [
+                -6 * xi + 6 * xi**2,
+                length * (1 - 4 * xi + 3 * xi**2),
+                6 * xi - 6 * xi**2,
+                length * (-2 * xi + 3 * xi**2),
+            ]
+        )
+        / length
+    )
     return n, dn
 
 
@@ -128,7 +137,10 @@ def element_matrices(
     m[np.ix_(axial, axial)] += mass_per_length * lin
     if mass_offset != 0.0:
         coupling = _quadrature(
-            length, lambda xi: -mass_per_length * mass_offset * np.outer(hermite(xi, length)[0], linear(xi))
+            length,
+            lambda xi: (
+                -mass_per_length * mass_offset * np.outer(hermite(xi, length)[0], linear(xi))
+            ),
         )
         m[np.ix_(flap, tors)] += coupling
         m[np.ix_(tors, flap)] += coupling.T
@@ -192,8 +204,10 @@ def build_beam(config: BeamConfig) -> BeamModel:
         seg = config.segments[segment_index].section
         ea_pos, ma_pos = config.axis_offsets_m(int(segment_index))
         d = ma_pos - ea_pos
-        ea = seg.ea_n if seg.ea_n is not None else (
-            _AXIAL_RIGIDITY_FACTOR * seg.ei_lag_nm2 / config.chord_m**2
+        ea = (
+            seg.ea_n
+            if seg.ea_n is not None
+            else (_AXIAL_RIGIDITY_FACTOR * seg.ei_lag_nm2 / config.chord_m**2)
         )
         k_e, m_e = element_matrices(
             float(node_y[e + 1] - node_y[e]),
@@ -217,14 +231,20 @@ def build_beam(config: BeamConfig) -> BeamModel:
             raise ConfigError(f"point_inertias[{i}].span_m = {point.span_m!r}: outside the beam")
         for node, weight in ((e, 1.0 - xi), (e + 1, xi)):
             base = N_DOF_PER_NODE * node
-            for comp, value in ((UX, point.mass_kg), (UY, point.mass_kg), (UZ, point.mass_kg),
-                                (RX, point.ixx_kg_m2), (RY, point.iyy_kg_m2), (RZ, point.izz_kg_m2)):
+            for comp, value in (
+                (UX, point.mass_kg),
+                (UY, point.mass_kg),
+                (UZ, point.mass_kg),
+                (RX, point.ixx_kg_m2),
+                (RY, point.iyy_kg_m2),
+                (RZ, point.izz_kg_m2),
+            ):
                 mass[base + comp, base + comp] += weight * value
     free = np.arange(N_DOF_PER_NODE, n, dtype=np.int64)
     return BeamModel(config, node_y, owner, stiffness, mass, free)
 
 
-def expand(model: BeamModel, vector_free: NDArray[np.float64]) -> NDArray[np.float64]:
+def expand(model: BeamModel, vector_free: ArrayLike) -> NDArray[np.float64]:
     """Free-DOF vector(s) (last axis) to per-node arrays of shape (..., n_nodes, 6), root zeros."""
     vector_free = np.asarray(vector_free)
     full = np.zeros((*vector_free.shape[:-1], N_DOF_PER_NODE * model.n_nodes))
