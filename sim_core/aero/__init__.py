@@ -1,0 +1,1 @@
+"""Unsteady aerodynamics of thin aerofoils: Theodorsen, indicial functions, strip theory."""
