@@ -1,0 +1,410 @@
+"""Simulated heave-pitch motion platform: the virtual transfer system of a hybrid test.
+
+The model follows the error simulators of OpenFresco and the virtual transfer system of the RTHS
+benchmark: each axis (``heave`` in m, positive up; ``pitch`` in rad, positive nose-up) is
+
+1. a pure delay of ``n_d = delay_s / period_s`` loop periods on the command (a ring buffer);
+2. a second-order servo from the delayed command ``(x_c, v_c, a_c)`` to the actuator state
+   ``(x, v)``, natural frequency ``omega_n = 2 pi f_n`` (rad/s) and damping ratio ``zeta``::
+
+       x'' = omega_n^2 (x_c - x) + 2 zeta omega_n (k_v v_c - v) + k_a a_c
+
+   with velocity and acceleration feedforward gains ``k_v``, ``k_a`` (0 by default: a pure
+   position servo, whose step response is the classical one). It is discretised exactly
+   (zero-order hold on the three inputs, ``scipy.signal.cont2discrete``) once, at configure time;
+3. actuator saturation: if the exact step needs a mean acceleration beyond ``max_acceleration``
+   the step is integrated at the saturated acceleration instead; then the velocity is clipped to
+   ``max_velocity`` and the position to the stroke (a hard end stop: the velocity into the stop is
+   zeroed);
+4. measurement: position, velocity and acceleration (``a = x''`` from the equation above at the
+   end of the step, or the saturated value) plus seeded gaussian noise
+   (``numpy.random.default_rng(seed)``), then quantization to ``q * round(y / q)``.
+
+Per-axis quantities are in the SI unit of the axis: m, m/s, m/s^2, m/s^3 for heave and rad,
+rad/s, rad/s^2, rad/s^3 for pitch; the field names say which derivative (``max_velocity``) and
+the descriptions say the unit.
+
+:meth:`PlatformConfig.ideal` builds the identity transfer system (no delay, no noise, no
+quantization, measured state = command), with which the coupled hybrid model must reproduce the
+free-flight reference exactly.
+
+Default values (a small electric hexapod carrying a 1.5 m span wing model in an open-jet tunnel;
+they are defaults, not measurements of a particular machine):
+
+- heave stroke +-0.10 m, 1.0 m/s, 20 m/s^2 (2 g), 1000 m/s^3: a 5 Hz heave of +-20 mm (above the
+  aircraft's short-period and gust band) needs 0.63 m/s, 20 m/s^2 and 630 m/s^3;
+- pitch +-15 deg (0.2618 rad), 3 rad/s, 100 rad/s^2, 5000 rad/s^3: a 5 Hz pitch of +-0.1 rad
+  needs 3.1 rad/s, 99 rad/s^2 and 3100 rad/s^3; beyond 15 deg the wing stalls anyway;
+- servo 40 Hz, zeta = 0.7: closed-loop position bandwidth of small electric hexapods is a few tens
+  of Hz; 40 Hz is about ten times the first wing bending mode (4.2 Hz), so the servo phase lag there
+  is about 8 deg;
+- delay 2 ms = 2 periods at 1 kHz: one period of fieldbus transport plus one of drive update;
+- noise 1 um and 10 urad (position), 1 mm/s and 1 mrad/s (velocity), 0.02 m/s^2 and 0.05 rad/s^2
+  (acceleration); quantization 0.1 um and 1 urad (encoder resolution); seed 0.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.signal import cont2discrete
+
+from sim_core.errors import ConfigError
+from sim_core.schema import Validated, param
+
+AXES = ("heave", "pitch")
+"""Platform joints, in the order of every two-element array of this module."""
+
+_AXIS_UNIT = "m (heave) or rad (pitch)"
+
+Vector2 = Sequence[float] | NDArray[np.float64]
+"""Two values in :data:`AXES` order."""
+
+
+@dataclass(frozen=True)
+class AxisLimits(Validated):
+    """Kinematic envelope of one platform axis (also the setpoint generator's envelope)."""
+
+    stroke_min: float = param(-0.1, description="lower end of the stroke", unit=_AXIS_UNIT, lt=0)
+    stroke_max: float = param(0.1, description="upper end of the stroke", unit=_AXIS_UNIT, gt=0)
+    max_velocity: float = param(1.0, description="velocity limit", unit=_AXIS_UNIT + " per s", gt=0)
+    max_acceleration: float = param(
+        20.0, description="acceleration limit", unit=_AXIS_UNIT + " per s^2", gt=0
+    )
+    max_jerk: float = param(1000.0, description="jerk limit", unit=_AXIS_UNIT + " per s^3", gt=0)
+
+    @classmethod
+    def heave_default(cls) -> AxisLimits:
+        """Default heave envelope: +-0.1 m, 1 m/s, 20 m/s^2, 1000 m/s^3 (module docstring)."""
+        return cls()
+
+    @classmethod
+    def pitch_default(cls) -> AxisLimits:
+        """Default pitch envelope: +-15 deg, 3 rad/s, 100 rad/s^2, 5000 rad/s^3."""
+        stroke = math.radians(15.0)
+        return cls(
+            stroke_min=-stroke,
+            stroke_max=stroke,
+            max_velocity=3.0,
+            max_acceleration=100.0,
+            max_jerk=5000.0,
+        )
+
+
+@dataclass(frozen=True)
+class ServoAxisConfig(Validated):
+    """Transfer-system model of one axis: servo, delay, measurement noise and quantization."""
+
+    model: Literal["second_order", "ideal"] = param(
+        "second_order", description="'second_order' servo, or 'ideal': measured state = command"
+    )
+    natural_frequency_hz: float = param(
+        40.0, description="servo natural frequency f_n", unit="Hz", gt=0
+    )
+    damping_ratio: float = param(0.7, description="servo damping ratio zeta", gt=0)
+    velocity_feedforward: float = param(
+        0.0, description="velocity feedforward gain k_v", ge=0, le=1
+    )
+    acceleration_feedforward: float = param(
+        0.0, description="acceleration feedforward gain k_a", ge=0, le=1
+    )
+    delay_s: float = param(
+        0.002, description="pure delay on the command (a whole number of periods)", unit="s", ge=0
+    )
+    position_noise_std: float = param(
+        1e-6, description="std of the position measurement noise", unit=_AXIS_UNIT, ge=0
+    )
+    velocity_noise_std: float = param(
+        1e-3, description="std of the velocity measurement noise", unit=_AXIS_UNIT + " per s", ge=0
+    )
+    acceleration_noise_std: float = param(
+        0.02, description="std of the acceleration noise", unit=_AXIS_UNIT + " per s^2", ge=0
+    )
+    position_quantum: float = param(
+        1e-7, description="position measurement resolution (0: none)", unit=_AXIS_UNIT, ge=0
+    )
+
+    @classmethod
+    def heave_default(cls) -> ServoAxisConfig:
+        """Default heave servo (module docstring)."""
+        return cls()
+
+    @classmethod
+    def pitch_default(cls) -> ServoAxisConfig:
+        """Default pitch servo (module docstring)."""
+        return cls(
+            position_noise_std=1e-5,
+            velocity_noise_std=1e-3,
+            acceleration_noise_std=0.05,
+            position_quantum=1e-6,
+        )
+
+    @classmethod
+    def ideal(cls) -> ServoAxisConfig:
+        """Perfect tracking: no delay, no noise, no quantization, measured state = command."""
+        return cls(
+            model="ideal",
+            delay_s=0.0,
+            position_noise_std=0.0,
+            velocity_noise_std=0.0,
+            acceleration_noise_std=0.0,
+            position_quantum=0.0,
+        )
+
+
+# Frozen (immutable) config instances, safe as shared dataclass defaults (hence the RUF009 noqa).
+_HEAVE_SERVO = ServoAxisConfig.heave_default()
+_PITCH_SERVO = ServoAxisConfig.pitch_default()
+_HEAVE_LIMITS = AxisLimits.heave_default()
+_PITCH_LIMITS = AxisLimits.pitch_default()
+
+
+@dataclass(frozen=True)
+class PlatformConfig(Validated):
+    """The simulated heave-pitch platform: loop period, one servo and one envelope per axis."""
+
+    period_s: float = param(0.001, description="loop period", unit="s", gt=0)
+    heave_servo: ServoAxisConfig = param(_HEAVE_SERVO, description="heave transfer system")  # noqa: RUF009
+    pitch_servo: ServoAxisConfig = param(_PITCH_SERVO, description="pitch transfer system")  # noqa: RUF009
+    heave_limits: AxisLimits = param(_HEAVE_LIMITS, description="heave envelope")  # noqa: RUF009
+    pitch_limits: AxisLimits = param(_PITCH_LIMITS, description="pitch envelope")  # noqa: RUF009
+    seed: int = param(0, description="seed of the measurement noise generator", ge=0)
+
+    def validate(self) -> None:
+        for name, servo in (("heave_servo", self.heave_servo), ("pitch_servo", self.pitch_servo)):
+            ratio = servo.delay_s / self.period_s
+            if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+                raise ConfigError(
+                    f"{name}.delay_s = {servo.delay_s!r}: expected a whole number of periods "
+                    f"(period_s = {self.period_s!r} s)"
+                )
+
+    @classmethod
+    def ideal(cls, period_s: float = 0.001) -> PlatformConfig:
+        """Identity transfer system (measured state = command), default envelopes, no noise."""
+        return cls(
+            period_s=period_s,
+            heave_servo=ServoAxisConfig.ideal(),
+            pitch_servo=ServoAxisConfig.ideal(),
+        )
+
+    def servos(self) -> tuple[ServoAxisConfig, ServoAxisConfig]:
+        """Servo configs in :data:`AXES` order."""
+        return (self.heave_servo, self.pitch_servo)
+
+    def limits(self) -> tuple[AxisLimits, AxisLimits]:
+        """Envelopes in :data:`AXES` order."""
+        return (self.heave_limits, self.pitch_limits)
+
+
+class PlatformStatus(enum.IntEnum):
+    """Outcome of one platform step; larger values are worse."""
+
+    OK = 0
+    SATURATED = 1
+    """An axis hit its acceleration, velocity or stroke limit."""
+    NONFINITE_COMMAND = 2
+    """A command was NaN or infinite; that axis kept its last finite command."""
+
+
+class PlatformMeasurement:
+    """Measured platform state, two-element arrays in :data:`AXES` order (reused every step)."""
+
+    def __init__(self) -> None:
+        self.position = np.zeros(2)
+        self.velocity = np.zeros(2)
+        self.acceleration = np.zeros(2)
+        self.saturated = np.zeros(2, dtype=bool)
+        self.status = PlatformStatus.OK
+
+
+def servo_discretization(
+    servo: ServoAxisConfig, period_s: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Exact ZOH discretization ``(Ad, Bd)``: state ``(x, v)``, input ``(x_c, v_c, a_c)``."""
+    wn = 2.0 * math.pi * servo.natural_frequency_hz
+    z = servo.damping_ratio
+    a = np.array([[0.0, 1.0], [-(wn**2), -2.0 * z * wn]])
+    b = np.array(
+        [
+            [0.0, 0.0, 0.0],
+            [wn**2, 2.0 * z * wn * servo.velocity_feedforward, servo.acceleration_feedforward],
+        ]
+    )
+    c = np.eye(2)
+    d = np.zeros((2, 3))
+    ad, bd, *_ = cont2discrete((a, b, c, d), period_s, method="zoh")
+    return np.asarray(ad, dtype=float), np.asarray(bd, dtype=float)
+
+
+class _Axis:
+    """One axis: delay line, servo, saturation and measurement (scalar arithmetic per step)."""
+
+    def __init__(self, servo: ServoAxisConfig, limits: AxisLimits, period_s: float) -> None:
+        self.ideal = servo.model == "ideal"
+        self.dt = period_s
+        self.n_delay = round(servo.delay_s / period_s)
+        self.buffer = np.zeros((self.n_delay + 1, 3))
+        self.head = 0
+        wn = 2.0 * math.pi * servo.natural_frequency_hz
+        self.wn2 = wn * wn
+        self.c_v = 2.0 * servo.damping_ratio * wn
+        self.kv = servo.velocity_feedforward
+        self.ka = servo.acceleration_feedforward
+        ad, bd = servo_discretization(servo, period_s)
+        self.ad = tuple(tuple(float(x) for x in row) for row in ad)
+        self.bd = tuple(tuple(float(x) for x in row) for row in bd)
+        self.limits = limits
+        self.noise_std = (
+            servo.position_noise_std,
+            servo.velocity_noise_std,
+            servo.acceleration_noise_std,
+        )
+        self.quantum = servo.position_quantum
+        self.x = 0.0
+        self.v = 0.0
+        self.last_command = (0.0, 0.0, 0.0)
+
+    def reset(self, position: float) -> None:
+        self.x = position
+        self.v = 0.0
+        self.buffer[:, 0] = position
+        self.buffer[:, 1:] = 0.0
+        self.head = 0
+        self.last_command = (position, 0.0, 0.0)
+
+    def step(self, xc: float, vc: float, ac: float) -> tuple[float, float, float, bool, bool]:
+        """Advance one period; returns true (x, v, a), saturated flag and non-finite flag."""
+        nonfinite = not (math.isfinite(xc) and math.isfinite(vc) and math.isfinite(ac))
+        if nonfinite:
+            xc, vc, ac = self.last_command
+        else:
+            self.last_command = (xc, vc, ac)
+        # delay line: write the newest command, read the one n_delay periods old
+        buf = self.buffer
+        buf[self.head, 0] = xc
+        buf[self.head, 1] = vc
+        buf[self.head, 2] = ac
+        tail = (self.head + 1) % (self.n_delay + 1)
+        xd = float(buf[tail, 0])
+        vd = float(buf[tail, 1])
+        ad_ = float(buf[tail, 2])
+        self.head = tail
+        lim = self.limits
+        if self.ideal:
+            x, v, a = xd, vd, ad_
+            saturated = False
+        else:
+            (a00, a01), (a10, a11) = self.ad
+            (b00, b01, b02), (b10, b11, b12) = self.bd
+            x0, v0 = self.x, self.v
+            x = a00 * x0 + a01 * v0 + b00 * xd + b01 * vd + b02 * ad_
+            v = a10 * x0 + a11 * v0 + b10 * xd + b11 * vd + b12 * ad_
+            a = self.wn2 * (xd - x) + self.c_v * (self.kv * vd - v) + self.ka * ad_
+            saturated = False
+            dt = self.dt
+            a_mean = (v - v0) / dt
+            if abs(a_mean) > lim.max_acceleration:
+                a = math.copysign(lim.max_acceleration, a_mean)
+                v = v0 + a * dt
+                x = x0 + v0 * dt + 0.5 * a * dt * dt
+                saturated = True
+            elif abs(a) > lim.max_acceleration:
+                a = math.copysign(lim.max_acceleration, a)
+            if abs(v) > lim.max_velocity:
+                v_new = math.copysign(lim.max_velocity, v)
+                x = x0 + 0.5 * (v0 + v_new) * dt
+                a = (v_new - v0) / dt if abs(v_new - v0) > 0.0 else 0.0
+                v = v_new
+                saturated = True
+        if x > lim.stroke_max or x < lim.stroke_min:
+            x = min(max(x, lim.stroke_min), lim.stroke_max)
+            if (x == lim.stroke_max and v > 0.0) or (x == lim.stroke_min and v < 0.0):
+                v = 0.0
+            a = 0.0
+            saturated = True
+        if not self.ideal:
+            self.x, self.v = x, v
+        return x, v, a, saturated, nonfinite
+
+
+class Platform:
+    """The simulated platform: ``step(command)`` once per loop period, allocation-free.
+
+    Build once from a :class:`PlatformConfig` (discretization and buffers happen here); then each
+    :meth:`step` writes into and returns the same :class:`PlatformMeasurement`.
+    """
+
+    def __init__(self, config: PlatformConfig) -> None:
+        self.config = config
+        self._axes = tuple(
+            _Axis(servo, limits, config.period_s)
+            for servo, limits in zip(config.servos(), config.limits(), strict=True)
+        )
+        self._noise_std = np.array([axis.noise_std for axis in self._axes])  # (2, 3)
+        self._has_noise = bool(np.any(self._noise_std > 0.0))
+        self._noise = np.zeros((2, 3))
+        self._rng = np.random.default_rng(config.seed)
+        self._measurement = PlatformMeasurement()
+        self.reset()
+
+    @property
+    def delay_periods(self) -> tuple[int, int]:
+        """Pure delay of each axis in loop periods."""
+        return (self._axes[0].n_delay, self._axes[1].n_delay)
+
+    def reset(self, position: ArrayLike = (0.0, 0.0)) -> None:
+        """Put both axes at rest at ``position`` (clipped to the stroke) and restart the noise."""
+        pos = np.asarray(position, dtype=float).reshape(2)
+        for i, axis in enumerate(self._axes):
+            lim = axis.limits
+            p = float(pos[i]) if math.isfinite(float(pos[i])) else 0.0
+            axis.reset(min(max(p, lim.stroke_min), lim.stroke_max))
+        self._rng = np.random.default_rng(self.config.seed)
+        m = self._measurement
+        m.position[:] = [axis.x for axis in self._axes]
+        m.velocity[:] = 0.0
+        m.acceleration[:] = 0.0
+        m.saturated[:] = False
+        m.status = PlatformStatus.OK
+
+    def step(
+        self, command_pos: Vector2, command_vel: Vector2, command_acc: Vector2
+    ) -> PlatformMeasurement:
+        """Advance one period under the command; returns the (reused) measured state.
+
+        ``command_*`` are two-element sequences in :data:`AXES` order (m and rad, and their
+        derivatives). The returned object is overwritten by the next call: copy what you keep.
+        """
+        m = self._measurement
+        if self._has_noise:
+            self._rng.standard_normal(out=self._noise)
+            np.multiply(self._noise, self._noise_std, out=self._noise)
+        status = PlatformStatus.OK
+        for i, axis in enumerate(self._axes):
+            x, v, a, saturated, nonfinite = axis.step(
+                float(command_pos[i]), float(command_vel[i]), float(command_acc[i])
+            )
+            if self._has_noise:
+                x += float(self._noise[i, 0])
+                v += float(self._noise[i, 1])
+                a += float(self._noise[i, 2])
+            q = axis.quantum
+            if q > 0.0:
+                x = q * round(x / q)
+            m.position[i] = x
+            m.velocity[i] = v
+            m.acceleration[i] = a
+            m.saturated[i] = saturated
+            if nonfinite:
+                status = PlatformStatus.NONFINITE_COMMAND
+            elif saturated and status == PlatformStatus.OK:
+                status = PlatformStatus.SATURATED
+        m.status = status
+        return m

@@ -1,0 +1,488 @@
+"""Online jerk-limited setpoints for the heave-pitch platform, with a guaranteed envelope.
+
+Once per loop period :meth:`SetpointGenerator.update` takes the latest target (position,
+velocity, acceleration per axis, from the aeroelastic model or a profile) and returns the next
+platform setpoint and a :class:`SetpointStatus`. Each axis (``heave`` m, ``pitch`` rad, see
+:data:`sim_core.platform.AXES`) runs its own time-optimal ruckig trajectory (community edition,
+position interface, one DoF each, which is ruckig's ``Synchronization.No`` on two DoFs: an error on
+one axis cannot disturb the other).
+
+The envelope (stroke, velocity, acceleration, jerk of :class:`~sim_core.platform.AxisLimits`) is
+guaranteed by this module, not by ruckig, whatever the target:
+
+1. *targets are sanitised*: a NaN or infinite component brakes both axes
+   (``NONFINITE_INPUT``); finite targets are clipped to the velocity and acceleration limits, the
+   target acceleration is reduced so that ``|v_t + a_t |a_t| / (2 J)| <= V`` (the target state must
+   not need to exceed V later), and the target position is clamped to the stroke minus the
+   distance a jerk-limited stop from the target state needs (``CLAMPED``);
+2. *every candidate next state is checked* before it is published: finite, ``|v| <= V``,
+   ``|a| <= A``, ``|a_new - a| <= J dt`` and, because ruckig community does not enforce position
+   limits, the jerk-limited stop from the candidate stays inside the stroke;
+3. *fallbacks*: if ruckig raises (e.g. ``ErrorExecutionTimeCalculation`` -110 on tiny steps, which
+   the Python binding raises as ``RuckigError``) the calculation is retried once with limits
+   reduced by ``retry_limit_scale``; if that fails the previously accepted trajectory is continued;
+   if that is not admissible either, the axis makes a jerk-limited stop
+   (``RUCKIG_ERROR_RECOVERED``). A candidate refused by the stroke check is replaced by the
+   jerk-limited stop from the current state (``STROKE_BRAKING``).
+
+The invariant that makes the stop always safe: the accepted state's jerk-limited stop lies inside
+the stroke (true at rest inside the stroke, checked for each accepted candidate, and inherited
+along the stop itself, whose remainder is the stop from any later state on it).
+
+The stop is computed in closed form (time-optimal velocity control to ``v = a = 0``, jerk +-J,
+acceleration plateau at +-A when needed; the same profile as ruckig's velocity interface) and
+sampled exactly at the loop period, so its finite-difference jerk is the mean jerk over a period.
+
+Limits: ruckig and the stop use the limits scaled by ``1 - limit_margin`` (default 1e-6), so the
+published setpoints satisfy the configured limits with margin despite round-off; published
+positions, velocities and accelerations are never beyond the configured limits, and the
+finite-difference jerk ``(a_k+1 - a_k) / dt`` is within ``J (1 + 1e-9)`` (:data:`ENVELOPE_RTOL`,
+the tolerance the tests use).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
+
+from sim_core.platform import AxisLimits, PlatformConfig
+from sim_core.schema import Validated, param
+
+ENVELOPE_RTOL = 1e-9
+"""Relative tolerance of the envelope guarantee on the finite-difference jerk."""
+
+Vector2 = Sequence[float] | NDArray[np.float64]
+_ZERO2 = (0.0, 0.0)
+# Frozen (immutable) config instances, safe as shared dataclass defaults.
+_HEAVE_LIMITS = AxisLimits.heave_default()
+_PITCH_LIMITS = AxisLimits.pitch_default()
+
+
+@dataclass(frozen=True)
+class SetpointConfig(Validated):
+    """Setpoint generator: loop period and the envelope of each axis."""
+
+    period_s: float = param(0.001, description="loop period", unit="s", gt=0)
+    heave_limits: AxisLimits = param(_HEAVE_LIMITS, description="heave envelope")
+    pitch_limits: AxisLimits = param(_PITCH_LIMITS, description="pitch envelope")
+    limit_margin: float = param(
+        1e-6, description="relative margin between configured and planned limits", ge=0, lt=0.1
+    )
+    retry_limit_scale: float = param(
+        0.999, description="limit scale of the one retry after a ruckig error", gt=0.5, lt=1
+    )
+
+    @classmethod
+    def from_platform(cls, platform: PlatformConfig) -> SetpointConfig:
+        """The setpoint envelope of a platform: same period and limits."""
+        return cls(
+            period_s=platform.period_s,
+            heave_limits=platform.heave_limits,
+            pitch_limits=platform.pitch_limits,
+        )
+
+
+class SetpointStatus(enum.IntEnum):
+    """Outcome of one update; for two axes the larger (worse) value is reported."""
+
+    OK = 0
+    CLAMPED = 1
+    """The target was changed to fit the envelope."""
+    STROKE_BRAKING = 2
+    """The stroke guard replaced the ruckig step by a jerk-limited stop."""
+    RUCKIG_ERROR_RECOVERED = 3
+    """Ruckig failed; a retry, the previous trajectory or a stop was published instead."""
+    NONFINITE_INPUT = 4
+    """The target had a NaN or infinite component: both axes make a jerk-limited stop."""
+    BRAKING = 5
+    """:meth:`SetpointGenerator.brake` mode: jerk-limited stop, then hold."""
+    RETURNING_TO_NEUTRAL = 6
+    """:meth:`SetpointGenerator.return_to_neutral` mode: stop, then jerk-limited move to 0."""
+
+
+class SetpointMode(enum.Enum):
+    """What the generator does with the targets."""
+
+    TRACKING = "tracking"
+    BRAKING = "braking"
+    RETURN_TO_NEUTRAL = "return_to_neutral"
+
+
+# ---------------------------------------------------------------------------------------------
+# Closed-form jerk-limited stop (pure scalar functions)
+
+Segments = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+"""Three (jerk, duration) pieces of a stop profile."""
+
+
+def stop_segments(v0: float, a0: float, max_acc: float, max_jerk: float) -> Segments:
+    """Time-optimal jerk-limited stop from ``(v0, a0)`` to ``v = a = 0``.
+
+    Let ``v_f = v0 + a0 |a0| / (2J)`` (velocity if the acceleration is ramped to zero at once) and
+    ``s = sign(v_f)``. In the frame flipped by ``s`` the stop ramps the acceleration at ``-J`` down
+    to ``-a_p``, holds it, and ramps it at ``+J`` back to zero, with
+    ``a_p = sqrt(J v0 + a0^2 / 2)``; if ``a_p > A`` the plateau at ``-A`` lasts
+    ``t_2 = (v0 + (a0^2 - 2 A^2) / (2 J)) / A``. ``A`` is raised to ``|a0|`` if the start exceeds
+    it.
+    """
+    jerk = max_jerk
+    a_lim = max(max_acc, abs(a0))
+    v_free = v0 + a0 * abs(a0) / (2.0 * jerk)
+    if v_free == 0.0:
+        return ((-math.copysign(jerk, a0), abs(a0) / jerk), (0.0, 0.0), (0.0, 0.0))
+    s = 1.0 if v_free > 0.0 else -1.0
+    v = s * v0
+    a = s * a0
+    peak = math.sqrt(max(jerk * v + 0.5 * a * a, 0.0))
+    if peak <= a_lim:
+        t1, t2, t3 = (a + peak) / jerk, 0.0, peak / jerk
+    else:
+        t1 = (a + a_lim) / jerk
+        t2 = (v + (a * a - 2.0 * a_lim * a_lim) / (2.0 * jerk)) / a_lim
+        t3 = a_lim / jerk
+    return ((-s * jerk, max(t1, 0.0)), (0.0, max(t2, 0.0)), (s * jerk, max(t3, 0.0)))
+
+
+def stop_duration(segments: Segments) -> float:
+    """Total duration of a stop profile."""
+    return segments[0][1] + segments[1][1] + segments[2][1]
+
+
+def stop_state_at(
+    p: float, v: float, a: float, segments: Segments, t: float
+) -> tuple[float, float, float]:
+    """State at time ``t`` along the stop from ``(p, v, a)``; at rest at the end after it."""
+    remaining = t
+    for jerk, duration in segments:
+        tau = min(remaining, duration)
+        if tau > 0.0:
+            p += tau * (v + tau * (0.5 * a + tau * jerk / 6.0))
+            v += tau * (a + 0.5 * jerk * tau)
+            a += jerk * tau
+        remaining -= duration
+        if remaining <= 0.0:
+            return p, v, a
+    return p, 0.0, 0.0
+
+
+def stop_range(p: float, v: float, a: float, segments: Segments) -> tuple[float, float]:
+    """Lowest and highest position reached along the stop from ``(p, v, a)``.
+
+    Extremes are the end points and the interior zero crossings of the velocity
+    ``v + a tau + J tau^2 / 2`` in each piece.
+    """
+    lo = hi = p
+    for jerk, duration in segments:
+        if duration <= 0.0:
+            continue
+        for tau in _roots_in(0.5 * jerk, a, v, duration):
+            q = p + tau * (v + tau * (0.5 * a + tau * jerk / 6.0))
+            lo, hi = min(lo, q), max(hi, q)
+        p += duration * (v + duration * (0.5 * a + duration * jerk / 6.0))
+        v += duration * (a + 0.5 * jerk * duration)
+        a += jerk * duration
+        lo, hi = min(lo, p), max(hi, p)
+    return lo, hi
+
+
+def _roots_in(c2: float, c1: float, c0: float, t_max: float) -> tuple[float, ...]:
+    """Real roots of ``c2 t^2 + c1 t + c0`` strictly inside ``(0, t_max)``."""
+    if c2 == 0.0:
+        roots: tuple[float, ...] = (-c0 / c1,) if c1 != 0.0 else ()
+    else:
+        disc = c1 * c1 - 4.0 * c2 * c0
+        if disc < 0.0:
+            return ()
+        sq = math.sqrt(disc)
+        q = -0.5 * (c1 + math.copysign(sq, c1))  # numerically stable pair
+        roots = (q / c2, c0 / q) if q != 0.0 else (0.0,)
+    return tuple(r for r in roots if 0.0 < r < t_max)
+
+
+# ---------------------------------------------------------------------------------------------
+# One axis
+
+
+class _Axis:
+    """Guarded setpoint generation for one axis; scalar state ``(p, v, a)``."""
+
+    def __init__(self, limits: AxisLimits, config: SetpointConfig) -> None:
+        self.lim = limits
+        self.dt = config.period_s
+        scale = 1.0 - config.limit_margin
+        self.v_plan = limits.max_velocity * scale
+        self.a_plan = limits.max_acceleration * scale
+        self.j_plan = limits.max_jerk * scale
+        # targets keep a further margin so that ruckig's target check never trips on round-off
+        self.v_target = self.v_plan * (1.0 - 1e-9)
+        self.a_target = self.a_plan * (1.0 - 1e-9)
+        self.edge_margin = 1e-9 * (limits.stroke_max - limits.stroke_min)
+        self.retry_scale = config.retry_limit_scale
+        self.otg = Ruckig(1, self.dt)
+        self.inp = InputParameter(1)
+        self._set_plan_limits(1.0)
+        self.scratch = Trajectory(1)
+        self.committed = Trajectory(1)
+        self.committed_valid = False
+        self.committed_time = 0.0
+        self.p = self.v = self.a = 0.0
+        self.neutral_stopped = False
+
+    def _set_plan_limits(self, scale: float) -> None:
+        self.inp.max_velocity = [self.v_plan * scale]
+        self.inp.max_acceleration = [self.a_plan * scale]
+        self.inp.max_jerk = [self.j_plan * scale]
+
+    def reset(self, position: float) -> None:
+        lim = self.lim
+        self.p = min(max(position, lim.stroke_min), lim.stroke_max)
+        self.v = self.a = 0.0
+        self.committed_valid = False
+        self.neutral_stopped = False
+
+    @property
+    def at_rest(self) -> bool:
+        return self.v == 0.0 and self.a == 0.0
+
+    # -- checks -----------------------------------------------------------------------------
+
+    def admissible(self, p: float, v: float, a: float) -> bool:
+        """Whether ``(p, v, a)`` may follow the current state (the envelope and stroke checks)."""
+        lim = self.lim
+        if not (math.isfinite(p) and math.isfinite(v) and math.isfinite(a)):
+            return False
+        if abs(v) > lim.max_velocity or abs(a) > lim.max_acceleration:
+            return False
+        if abs(a - self.a) > lim.max_jerk * self.dt:
+            return False
+        if abs(v) + a * a / (2.0 * self.j_plan) > lim.max_velocity:
+            return False  # the stop (or any motion) from here would exceed V
+        lo, hi = stop_range(p, v, a, stop_segments(v, a, self.a_plan, self.j_plan))
+        return lo >= lim.stroke_min and hi <= lim.stroke_max
+
+    def sanitize(
+        self, p_t: float, v_t: float, a_t: float, scale: float = 1.0
+    ) -> tuple[float, float, float, bool]:
+        """Clamp a finite target into the reachable envelope; returns it and whether it changed.
+
+        ``scale`` shrinks the planning limits (the retry after a ruckig error).
+        """
+        lim = self.lim
+        v_max = self.v_target * scale
+        a_max = self.a_target * scale
+        j_max = self.j_plan * scale
+        v_c = min(max(v_t, -v_max), v_max)
+        a_c = min(max(a_t, -a_max), a_max)
+        # ruckig refuses targets reached from beyond V (|v_t - a_t |a_t| / 2J| > V), and the stop
+        # from a target with |v_t + a_t |a_t| / 2J| > V would exceed V: keep |v| + a^2/2J <= V
+        if abs(v_c) + a_c * a_c / (2.0 * j_max) > v_max:
+            a_c = math.copysign(math.sqrt(max(2.0 * j_max * (v_max - abs(v_c)), 0.0)), a_c)
+        segments = stop_segments(v_c, a_c, self.a_plan * scale, j_max)
+        lo, hi = stop_range(0.0, v_c, a_c, segments)
+        p_lo = lim.stroke_min + self.edge_margin - lo
+        p_hi = lim.stroke_max - self.edge_margin - hi
+        if p_lo > p_hi:  # the target motion cannot be stopped inside the stroke at all
+            v_c = a_c = 0.0
+            p_lo = lim.stroke_min + self.edge_margin
+            p_hi = lim.stroke_max - self.edge_margin
+        p_c = min(max(p_t, p_lo), p_hi)
+        changed = p_c != p_t or v_c != v_t or a_c != a_t
+        return p_c, v_c, a_c, changed
+
+    # -- steps ------------------------------------------------------------------------------
+
+    def _accept(self, p: float, v: float, a: float) -> None:
+        lim = self.lim
+        self.p = min(max(p, lim.stroke_min), lim.stroke_max)
+        self.v = min(max(v, -lim.max_velocity), lim.max_velocity)
+        self.a = min(max(a, -lim.max_acceleration), lim.max_acceleration)
+
+    def brake_step(self) -> None:
+        """One period of the jerk-limited stop from the current state (safe by the invariant)."""
+        segments = stop_segments(self.v, self.a, self.a_plan, self.j_plan)
+        if stop_duration(segments) <= self.dt:
+            p, _, _ = stop_state_at(self.p, self.v, self.a, segments, math.inf)
+            v = a = 0.0
+        else:
+            p, v, a = stop_state_at(self.p, self.v, self.a, segments, self.dt)
+        self._accept(p, v, a)
+        self.committed_valid = False
+
+    def _calculate(self, p_t: float, v_t: float, a_t: float) -> bool:
+        inp = self.inp
+        inp.current_position = [self.p]
+        inp.current_velocity = [self.v]
+        inp.current_acceleration = [self.a]
+        inp.target_position = [p_t]
+        inp.target_velocity = [v_t]
+        inp.target_acceleration = [a_t]
+        try:
+            result = self.otg.calculate(inp, self.scratch)
+        except RuckigError:
+            return False
+        return result in (Result.Working, Result.Finished)
+
+    def track_step(self, p_t: float, v_t: float, a_t: float) -> tuple[SetpointStatus, bool]:
+        """One period towards a finite target, with the fallbacks of the module docstring.
+
+        Returns the status and whether the target had to be clamped.
+        """
+        p_c, v_c, a_c, changed = self.sanitize(p_t, v_t, a_t)
+        ok = self._calculate(p_c, v_c, a_c)
+        error = not ok
+        if error:
+            self._set_plan_limits(self.retry_scale)
+            p_c, v_c, a_c, _ = self.sanitize(p_t, v_t, a_t, self.retry_scale)
+            ok = self._calculate(p_c, v_c, a_c)
+            self._set_plan_limits(1.0)
+        if ok:
+            (p,), (v,), (a,) = self.scratch.at_time(self.dt)[:3]
+            if self.admissible(p, v, a):
+                self._accept(p, v, a)
+                self.scratch, self.committed = self.committed, self.scratch
+                self.committed_valid = True
+                self.committed_time = self.dt
+                if error:
+                    return SetpointStatus.RUCKIG_ERROR_RECOVERED, changed
+                return (SetpointStatus.CLAMPED if changed else SetpointStatus.OK), changed
+            if not error:
+                self.brake_step()
+                return SetpointStatus.STROKE_BRAKING, changed
+        if self.committed_valid:
+            t = self.committed_time + self.dt
+            (p,), (v,), (a,) = self.committed.at_time(t)[:3]
+            if self.admissible(p, v, a):
+                self._accept(p, v, a)
+                self.committed_time = t
+                return SetpointStatus.RUCKIG_ERROR_RECOVERED, changed
+        self.brake_step()
+        return SetpointStatus.RUCKIG_ERROR_RECOVERED, changed
+
+
+# ---------------------------------------------------------------------------------------------
+# Two axes
+
+
+class Setpoint:
+    """A platform setpoint, two-element arrays in ``AXES`` order (reused every update)."""
+
+    def __init__(self) -> None:
+        self.position = np.zeros(2)
+        self.velocity = np.zeros(2)
+        self.acceleration = np.zeros(2)
+        self.jerk = np.zeros(2)
+        """Finite-difference jerk ``(a_k+1 - a_k) / dt`` of the last update."""
+        self.axis_status = [SetpointStatus.OK, SetpointStatus.OK]
+
+
+class SetpointGenerator:
+    """Guarded online setpoints for heave and pitch; one :meth:`update` per loop period."""
+
+    def __init__(self, config: SetpointConfig) -> None:
+        self.config = config
+        self._axes = (_Axis(config.heave_limits, config), _Axis(config.pitch_limits, config))
+        self._mode = SetpointMode.TRACKING
+        self._setpoint = Setpoint()
+        self.reset()
+
+    @property
+    def mode(self) -> SetpointMode:
+        """Current mode (tracking, braking, returning to neutral)."""
+        return self._mode
+
+    @property
+    def at_rest(self) -> bool:
+        """Both axes have zero velocity and acceleration."""
+        return all(axis.at_rest for axis in self._axes)
+
+    @property
+    def at_neutral(self) -> bool:
+        """Both axes at rest at position 0."""
+        return self.at_rest and all(axis.p == 0.0 for axis in self._axes)
+
+    def reset(self, position: Vector2 = _ZERO2) -> None:
+        """Rest at ``position`` (clipped to the stroke; non-finite -> 0); mode TRACKING."""
+        for i, axis in enumerate(self._axes):
+            p = float(position[i])
+            axis.reset(p if math.isfinite(p) else 0.0)
+        self._mode = SetpointMode.TRACKING
+        self._publish((SetpointStatus.OK, SetpointStatus.OK), (0.0, 0.0))
+
+    def brake(self) -> None:
+        """Jerk-limited stop of both axes, then hold, until :meth:`resume`."""
+        self._mode = SetpointMode.BRAKING
+
+    def return_to_neutral(self) -> None:
+        """Jerk-limited stop, then jerk-limited move to position 0, until :meth:`resume`."""
+        if self._mode is not SetpointMode.RETURN_TO_NEUTRAL:
+            for axis in self._axes:
+                axis.neutral_stopped = False
+        self._mode = SetpointMode.RETURN_TO_NEUTRAL
+
+    def resume(self) -> None:
+        """Track the targets again (from the current state)."""
+        self._mode = SetpointMode.TRACKING
+
+    def update(
+        self,
+        target_position: Vector2,
+        target_velocity: Vector2 = _ZERO2,
+        target_acceleration: Vector2 = _ZERO2,
+    ) -> tuple[Setpoint, SetpointStatus]:
+        """Advance one period towards the target; returns the (reused) setpoint and the status.
+
+        Targets are two-element sequences in ``AXES`` order (m, rad and their derivatives). In
+        BRAKING and RETURN_TO_NEUTRAL modes the target is ignored. The returned setpoint is
+        overwritten by the next call: copy what you keep.
+        """
+        a_old = (self._axes[0].a, self._axes[1].a)
+        if self._mode is SetpointMode.BRAKING:
+            for axis in self._axes:
+                axis.brake_step()
+            statuses = (SetpointStatus.BRAKING, SetpointStatus.BRAKING)
+        elif self._mode is SetpointMode.RETURN_TO_NEUTRAL:
+            for axis in self._axes:
+                if not axis.neutral_stopped:
+                    axis.brake_step()
+                    axis.neutral_stopped = axis.at_rest
+                else:
+                    axis.track_step(0.0, 0.0, 0.0)
+            statuses = (SetpointStatus.RETURNING_TO_NEUTRAL, SetpointStatus.RETURNING_TO_NEUTRAL)
+        else:
+            statuses = self._track(target_position, target_velocity, target_acceleration)
+        self._publish(statuses, a_old)
+        return self._setpoint, max(statuses)
+
+    def _track(
+        self, position: Vector2, velocity: Vector2, acceleration: Vector2
+    ) -> tuple[SetpointStatus, SetpointStatus]:
+        targets = [
+            (float(position[i]), float(velocity[i]), float(acceleration[i])) for i in range(2)
+        ]
+        if not all(math.isfinite(x) for target in targets for x in target):
+            for axis in self._axes:
+                axis.brake_step()
+            return (SetpointStatus.NONFINITE_INPUT, SetpointStatus.NONFINITE_INPUT)
+        statuses = []
+        for axis, (p_t, v_t, a_t) in zip(self._axes, targets, strict=True):
+            status, _ = axis.track_step(p_t, v_t, a_t)
+            statuses.append(status)
+        return (statuses[0], statuses[1])
+
+    def _publish(
+        self, statuses: tuple[SetpointStatus, SetpointStatus], a_old: tuple[float, float]
+    ) -> None:
+        sp = self._setpoint
+        dt = self.config.period_s
+        for i, axis in enumerate(self._axes):
+            sp.position[i] = axis.p
+            sp.velocity[i] = axis.v
+            sp.acceleration[i] = axis.a
+            sp.jerk[i] = (axis.a - a_old[i]) / dt
+            sp.axis_status[i] = statuses[i]
