@@ -1,0 +1,511 @@
+"""rosbag2-compatible MCAP bags: a writer that survives SIGKILL, and a reader.
+
+Format (what ``ros2 bag``, Foxglove, ``rosbags`` and the ``mcap`` tools expect)
+--------------------------------------------------------------------------------
+A bag is a directory ``<name>/`` holding ``metadata.yaml`` (rosbag2 version 9, ``storage_identifier:
+mcap``) and one file ``<name>_0.mcap``. The MCAP file has profile ``ros2``; one schema per message
+type, named ``pkg/msg/Type``, encoding ``ros2msg``, data the complete definition of
+:mod:`msgs_py.schemas`; one channel per topic, message encoding ``cdr``, channel metadata
+``offered_qos_profiles`` (YAML list, metadata version 9 form) and ``topic_type_hash`` (RIHS01), as
+rosbag2 Jazzy writes them. A message's ``log_time`` is the caller's ``stamp_ns`` (the receive time,
+on the recorder's clock), ``publish_time`` the send time when known.
+
+Run provenance is stored in the MCAP file itself, at open: a metadata record
+``hybrid_tunnel`` (software version, sha256 of the config) and the config text as attachment
+``config.yaml``. On close, a ``rosbag2`` metadata record (``serialized_metadata``, ``ROS_DISTRO``)
+is added as rosbag2 does. ``metadata.yaml`` carries the same provenance in ``custom_data``.
+
+Durability
+----------
+Messages go into zstd-compressed chunks of about ``chunk_size_bytes`` (64 KiB default), and a chunk
+is also closed ``flush_interval_ns`` of monotonic time after the previous one. Bytes are handed to
+the operating system (``os.write``, no user-space buffer) as each chunk completes, so after a
+SIGKILL everything up to the last completed chunk is in the file; :func:`read_bag` reads such a
+file without its summary. ``metadata.yaml`` is written on open, rewritten whenever a topic is added
+(atomic rename), and rewritten with counts and duration on close.
+
+Serialization never uses rclpy: :meth:`BagWriter.write_serialized` takes CDR bytes as the recorder
+receives them from a raw subscription; :meth:`BagWriter.write_message` encodes a dict, an rclpy
+message or a decoded message with mcap_ros2's encoder built from the schema text.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import os
+import struct
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from time import monotonic_ns
+from typing import Any, Final, Literal, NamedTuple
+
+import yaml
+from mcap.exceptions import EndOfFile, McapError
+from mcap.reader import NonSeekingReader, make_reader
+from mcap.records import Attachment, Metadata
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType
+from mcap.writer import Writer as McapWriter
+from mcap_ros2._dynamic import EncoderFunction, serialize_dynamic
+from mcap_ros2.decoder import DecoderFactory
+
+import sim_core
+from msgs_py import qos, schemas, topics
+from sim_core.errors import DataError
+
+METADATA_FILE: Final = "metadata.yaml"
+ROSBAG2_VERSION: Final = 9
+ROS_DISTRO: Final = "jazzy"
+PROFILE: Final = "ros2"
+RUN_METADATA_NAME: Final = "hybrid_tunnel"
+CONFIG_ATTACHMENT: Final = "config.yaml"
+_MAGIC: Final = b"\x89MCAP0\r\n"
+_FOOTER_OPCODE: Final = 0x02
+_FOOTER_RECORD_SIZE: Final = 1 + 8 + 20
+_COMPRESSION: Final = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
+
+
+class _DirectFile:
+    """Write-only file without a user-space buffer: every ``write`` is an ``os.write``."""
+
+    def __init__(self, path: Path) -> None:
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        self.position = 0
+
+    def write(self, data: bytes | bytearray | memoryview) -> int:
+        view = memoryview(data)
+        while view:
+            written = os.write(self._fd, view)
+            view = view[written:]
+            self.position += written
+        return len(data)
+
+    def tell(self) -> int:
+        return self.position
+
+    def flush(self) -> None:
+        """Nothing to do: nothing is buffered."""
+
+    def close(self) -> None:
+        os.fsync(self._fd)
+        os.close(self._fd)
+
+
+@dataclass
+class _Topic:
+    type_name: str
+    channel_id: int
+    qos: qos.QosSpec
+    message_count: int = 0
+    sequence: int = 0
+
+
+class BagWriter:
+    """Writes one rosbag2/MCAP bag directory; see the module docstring for the format.
+
+    Parameters
+    ----------
+    path : bag directory to create (must not exist; its parent is created).
+    config_text : the run's configuration (YAML text), stored as attachment ``config.yaml``.
+    software_version : stored with the run; default the installed ``hybrid-tunnel`` version.
+    custom_data : extra string pairs for ``metadata.yaml``'s ``custom_data``.
+    chunk_size_bytes : uncompressed chunk size at which a chunk is closed and written.
+    flush_interval_ns : monotonic time after which an open chunk is closed anyway; None: never.
+    compression : chunk compression; ``zstd`` and ``lz4`` both come with the ``mcap`` package.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        config_text: str = "",
+        software_version: str | None = None,
+        custom_data: Mapping[str, str] | None = None,
+        chunk_size_bytes: int = 64 * 1024,
+        flush_interval_ns: int | None = 500_000_000,
+        compression: Literal["zstd", "lz4", "none"] = "zstd",
+    ) -> None:
+        if chunk_size_bytes < 1:
+            raise ValueError(f"chunk_size_bytes must be >= 1 byte, got {chunk_size_bytes}")
+        if flush_interval_ns is not None and flush_interval_ns < 0:
+            raise ValueError(f"flush_interval_ns must be >= 0 ns or None, got {flush_interval_ns}")
+        self.path = Path(path)
+        try:
+            self.path.mkdir(parents=True, exist_ok=False)
+        except FileExistsError:
+            raise DataError(f"bag directory {self.path} exists already; not overwriting") from None
+        self.mcap_path = self.path / f"{self.path.name}_0.mcap"
+        version = software_version if software_version is not None else sim_core.__version__
+        self._custom_data = {
+            "software_version": version,
+            "config_sha256": hashlib.sha256(config_text.encode()).hexdigest(),
+            **dict(custom_data or {}),
+        }
+        self._flush_interval_ns = flush_interval_ns
+        self._topics: dict[str, _Topic] = {}
+        self._schema_ids: dict[str, int] = {}
+        self._encoders: dict[str, EncoderFunction] = {}
+        self._start_ns: int | None = None
+        self._end_ns = 0
+        self.message_count = 0
+        self.durable_message_count = 0
+        """Messages whose chunk has been handed to the OS (survive a SIGKILL of this process)."""
+        self._closed = False
+
+        self._file = _DirectFile(self.mcap_path)
+        self._mcap = McapWriter(
+            self._file,  # type: ignore[arg-type]
+            chunk_size=chunk_size_bytes,
+            compression=_COMPRESSION[compression],
+        )
+        self._mcap.start(profile=PROFILE, library=f"hybrid-tunnel/{version}")
+        self._mcap.add_metadata(RUN_METADATA_NAME, dict(self._custom_data))
+        if config_text:
+            self._mcap.add_attachment(
+                0, 0, CONFIG_ATTACHMENT, "application/yaml", config_text.encode()
+            )
+        self._written_position = self._file.position
+        self._last_flush_ns = monotonic_ns()
+        self._write_metadata_yaml()
+
+    # --- topics -------------------------------------------------------------------------------
+
+    def add_topic(
+        self, topic: str, type_name: str | None = None, offered_qos: qos.QosSpec | None = None
+    ) -> None:
+        """Register a topic; type and QoS default to those of :mod:`msgs_py.topics` / ``qos``."""
+        self._check_open()
+        if topic in self._topics:
+            raise DataError(f"topic {topic} is already in bag {self.path}")
+        if type_name is None:
+            type_name = topics.topic_spec(topic).type_name
+        if offered_qos is None:
+            offered_qos = qos.qos_for(topic) if topic in qos.TOPIC_QOS else qos.CONTROL
+        schema_id = self._schema_ids.get(type_name)
+        if schema_id is None:
+            text = schemas.schema_text(type_name)
+            schema_id = self._mcap.register_schema(
+                type_name, schemas.SCHEMA_ENCODING, text.encode()
+            )
+            self._schema_ids[type_name] = schema_id
+        qos_yaml = yaml.safe_dump(
+            [qos.to_rosbag2_dict(offered_qos)], default_flow_style=False, sort_keys=False
+        ).strip()
+        channel_id = self._mcap.register_channel(
+            topic,
+            schemas.MESSAGE_ENCODING,
+            schema_id,
+            {"offered_qos_profiles": qos_yaml, "topic_type_hash": schemas.type_hash(type_name)},
+        )
+        self._topics[topic] = _Topic(type_name, channel_id, offered_qos)
+        self._write_metadata_yaml()
+
+    def _topic(self, topic: str) -> _Topic:
+        entry = self._topics.get(topic)
+        if entry is None:
+            if topic not in topics.TOPICS:
+                raise DataError(f"topic {topic} is not a project topic; call add_topic first")
+            self.add_topic(topic)
+            entry = self._topics[topic]
+        return entry
+
+    # --- messages -----------------------------------------------------------------------------
+
+    def write_serialized(
+        self, topic: str, stamp_ns: int, cdr: bytes, *, publish_time_ns: int | None = None
+    ) -> None:
+        """Write one CDR-serialized message received at ``stamp_ns`` (project topics auto-added)."""
+        self._check_open()
+        entry = self._topic(topic)
+        if stamp_ns < 0:
+            raise DataError(f"stamp_ns must be >= 0 ns, got {stamp_ns}")
+        self._mcap.add_message(
+            entry.channel_id,
+            log_time=stamp_ns,
+            data=cdr,
+            publish_time=stamp_ns if publish_time_ns is None else publish_time_ns,
+            sequence=entry.sequence,
+        )
+        entry.sequence += 1
+        entry.message_count += 1
+        self.message_count += 1
+        if self._start_ns is None or stamp_ns < self._start_ns:
+            self._start_ns = stamp_ns
+        self._end_ns = max(self._end_ns, stamp_ns)
+        if self._file.position != self._written_position:
+            self._mark_durable()
+        elif (
+            self._flush_interval_ns is not None
+            and monotonic_ns() - self._last_flush_ns >= self._flush_interval_ns
+        ):
+            self.flush()
+
+    def write_message(
+        self, topic: str, stamp_ns: int, message: Any, *, publish_time_ns: int | None = None
+    ) -> None:
+        """Encode ``message`` (dict, rclpy message or decoded message) to CDR and write it."""
+        entry = self._topic(topic)
+        encoder = self._encoders.get(entry.type_name)
+        if encoder is None:
+            encoder = serialize_dynamic(entry.type_name, schemas.schema_text(entry.type_name))[
+                entry.type_name
+            ]
+            self._encoders[entry.type_name] = encoder
+        try:
+            cdr = encoder(_plain(message))
+        except (ValueError, TypeError, AttributeError) as error:
+            raise DataError(
+                f"cannot encode message for {topic} as {entry.type_name}: {error}"
+            ) from error
+        self.write_serialized(topic, stamp_ns, cdr, publish_time_ns=publish_time_ns)
+
+    def _mark_durable(self) -> None:
+        self._written_position = self._file.position
+        self.durable_message_count = self.message_count
+        self._last_flush_ns = monotonic_ns()
+
+    def flush(self) -> None:
+        """Close the open chunk and hand it to the OS."""
+        self._check_open()
+        self._mcap.flush()
+        self._mark_durable()
+
+    # --- closing ------------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Finish the MCAP file (summary, indexes) and rewrite ``metadata.yaml``. Idempotent."""
+        if self._closed:
+            return
+        info = self._bag_info()
+        self._mcap.add_metadata(
+            "rosbag2",
+            {
+                "serialized_metadata": yaml.safe_dump(info, sort_keys=False),
+                "ROS_DISTRO": ROS_DISTRO,
+            },
+        )
+        self._mcap.finish()
+        self._file.close()
+        self._closed = True
+        self.durable_message_count = self.message_count
+        self._write_metadata_yaml()
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise DataError(f"bag {self.path} is closed")
+
+    def _bag_info(self) -> dict[str, Any]:
+        start = self._start_ns if self._start_ns is not None else 0
+        duration = self._end_ns - start if self._start_ns is not None else 0
+        return {
+            "version": ROSBAG2_VERSION,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": self.message_count,
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": name,
+                        "type": entry.type_name,
+                        "serialization_format": schemas.MESSAGE_ENCODING,
+                        "offered_qos_profiles": [qos.to_rosbag2_dict(entry.qos)],
+                        "type_description_hash": schemas.type_hash(entry.type_name),
+                    },
+                    "message_count": entry.message_count,
+                }
+                for name, entry in self._topics.items()
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [self.mcap_path.name],
+            "files": [
+                {
+                    "path": self.mcap_path.name,
+                    "starting_time": {"nanoseconds_since_epoch": start},
+                    "duration": {"nanoseconds": duration},
+                    "message_count": self.message_count,
+                }
+            ],
+            "custom_data": dict(self._custom_data),
+            "ros_distro": ROS_DISTRO,
+        }
+
+    def _write_metadata_yaml(self) -> None:
+        text = yaml.safe_dump({"rosbag2_bagfile_information": self._bag_info()}, sort_keys=False)
+        temporary = self.path / f".{METADATA_FILE}.tmp"
+        temporary.write_text(text, encoding="utf-8")
+        os.replace(temporary, self.path / METADATA_FILE)
+
+
+def _plain(message: Any) -> Any:
+    """rclpy messages as dicts mcap_ros2 can encode (``byte`` fields as ints); others unchanged."""
+    fields = getattr(message, "get_fields_and_field_types", None)
+    if fields is None:
+        if isinstance(message, list):
+            return [_plain(item) for item in message]
+        return message
+    plain: dict[str, Any] = {}
+    for name, kind in fields().items():
+        value = getattr(message, name)
+        if kind == "octet":
+            plain[name] = value[0] if isinstance(value, bytes) else int(value)
+        elif kind.startswith(("sequence<octet", "octet[")):
+            plain[name] = b"".join(value) if isinstance(value, list) else bytes(value)
+        else:
+            plain[name] = _plain(value)
+    return plain
+
+
+# --- reading ----------------------------------------------------------------------------------
+
+
+class BagRecord(NamedTuple):
+    """One message read from a bag: topic, log time in ns, and the decoded message."""
+
+    topic: str
+    stamp_ns: int
+    message: Any
+
+
+def mcap_file(path: str | os.PathLike[str]) -> Path:
+    """The MCAP file of a bag directory (per ``metadata.yaml``, else its only ``*.mcap``)."""
+    path = Path(path)
+    if path.is_file():
+        return path
+    if not path.is_dir():
+        raise DataError(f"no bag at {path}")
+    metadata = path / METADATA_FILE
+    if metadata.is_file():
+        files = read_metadata(path).get("relative_file_paths") or []
+        if len(files) != 1:
+            raise DataError(
+                f"{metadata}: expected exactly one file in relative_file_paths, got {files}"
+            )
+        return path / Path(files[0]).name
+    found = sorted(path.glob("*.mcap"))
+    if len(found) != 1:
+        raise DataError(f"{path}: no metadata.yaml and not exactly one .mcap file ({len(found)})")
+    return found[0]
+
+
+def read_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The ``rosbag2_bagfile_information`` mapping of a bag directory's ``metadata.yaml``."""
+    metadata = Path(path) / METADATA_FILE
+    try:
+        document = yaml.safe_load(metadata.read_text(encoding="utf-8"))
+        info = document["rosbag2_bagfile_information"]
+    except (OSError, yaml.YAMLError, KeyError, TypeError) as error:
+        raise DataError(f"cannot read rosbag2 metadata {metadata}: {error}") from error
+    if not isinstance(info, dict):
+        raise DataError(f"{metadata}: rosbag2_bagfile_information is not a mapping")
+    return info
+
+
+def is_finished(path: str | os.PathLike[str]) -> bool:
+    """Whether the MCAP file of a bag ends with a footer and magic (the writer closed it)."""
+    file = mcap_file(path)
+    size = file.stat().st_size
+    if size < 2 * len(_MAGIC) + _FOOTER_RECORD_SIZE:
+        return False
+    with file.open("rb") as stream:
+        stream.seek(-(len(_MAGIC) + _FOOTER_RECORD_SIZE), io.SEEK_END)
+        tail = stream.read()
+    return tail[0] == _FOOTER_OPCODE and tail.endswith(_MAGIC)
+
+
+class _Prefix(io.RawIOBase):
+    """Read-only view of the first ``end`` bytes of a file."""
+
+    def __init__(self, stream: io.BufferedReader, end: int) -> None:
+        self._stream = stream
+        self._remaining = end
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer: Any) -> int:
+        size = min(len(buffer), self._remaining)
+        data = self._stream.read(size)
+        buffer[: len(data)] = data
+        self._remaining -= len(data)
+        return len(data)
+
+
+def _complete_records_end(stream: io.BufferedReader, size: int) -> int:
+    """Offset just past the last complete record of a (possibly truncated) MCAP file."""
+    stream.seek(0)
+    if stream.read(len(_MAGIC)) != _MAGIC:
+        raise DataError("not an MCAP file (bad magic)")
+    position = len(_MAGIC)
+    while position + 9 <= size:
+        stream.seek(position)
+        _, length = struct.unpack("<BQ", stream.read(9))
+        if position + 9 + length > size:
+            break
+        position += 9 + length
+    return position
+
+
+def read_bag(path: str | os.PathLike[str]) -> Iterator[BagRecord]:
+    """Yield every message of a bag (directory or ``.mcap``), decoded, in the order written.
+
+    A finished file is read through its index (``mcap.reader`` with mcap_ros2's
+    ``DecoderFactory``); a file whose writer died is read linearly up to its last complete record,
+    so every completed chunk is recovered.
+    """
+    file = mcap_file(path)
+    try:
+        with file.open("rb") as stream:
+            if is_finished(file):
+                reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+                for _, channel, message, decoded in reader.iter_decoded_messages(
+                    log_time_order=False
+                ):
+                    yield BagRecord(channel.topic, message.log_time, decoded)
+                return
+            end = _complete_records_end(stream, file.stat().st_size)
+            stream.seek(0)
+            prefix = io.BufferedReader(_Prefix(stream, end))
+            linear = NonSeekingReader(prefix, decoder_factories=[DecoderFactory()])
+            try:
+                for _, channel, message, decoded in linear.iter_decoded_messages(
+                    log_time_order=False
+                ):
+                    yield BagRecord(channel.topic, message.log_time, decoded)
+            except EndOfFile:
+                return
+    except (McapError, struct.error, OSError) as error:
+        raise DataError(f"cannot read bag {file}: {error}") from error
+
+
+def read_run_info(path: str | os.PathLike[str]) -> tuple[dict[str, str], str]:
+    """``(hybrid_tunnel metadata, config text)`` stored in a bag's MCAP file (even if killed)."""
+    file = mcap_file(path)
+    info: dict[str, str] = {}
+    config = ""
+    with file.open("rb") as stream:
+        end = _complete_records_end(stream, file.stat().st_size)
+        stream.seek(0)
+        reader = StreamReader(io.BufferedReader(_Prefix(stream, end)), emit_chunks=True)
+        try:
+            for record in reader.records:
+                if isinstance(record, Metadata) and record.name == RUN_METADATA_NAME:
+                    info = dict(record.metadata)
+                elif isinstance(record, Attachment) and record.name == CONFIG_ATTACHMENT:
+                    config = bytes(record.data).decode("utf-8")
+        except EndOfFile:
+            pass
+    return info, config

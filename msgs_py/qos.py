@@ -1,0 +1,168 @@
+"""Quality-of-service profiles per topic, as plain data; rclpy profiles are built on demand.
+
+The profiles are frozen dataclasses so that this module (and the bag writer, which stores them in
+``offered_qos_profiles``) never imports rclpy. :func:`to_rclpy` imports rclpy inside the call.
+
+Choices
+-------
+Control loop (``/balance/wrench``, ``/model/target``, ``/platform/setpoint``,
+``/platform/joint_states``, ``/platform/measured``): **reliable, volatile, keep last 10**.
+
+- *reliable*: in lockstep mode every step's data flow must complete before the next step, so a
+  dropped sample would stall or desynchronise the run; on localhost shared memory reliability costs
+  next to nothing. A best-effort subscriber still matches a reliable publisher.
+- *volatile*: a late joiner must never act on a stale target or setpoint.
+- *keep last 10*: the consumers act on the newest sample; a short history bounds how many stale
+  samples a stalled subscriber works through after a stall (10 ms at 1 kHz) while absorbing the
+  occasional scheduling hiccup. The recorder subscribes with :data:`RECORDER_DEPTH` instead, to
+  ride out longer stalls without losing samples.
+
+``/clock``: ROS's clock profile (rclcpp ``ClockQoS``, and what rclpy's ``TimeSource`` subscribes
+with): best effort, volatile, keep last 1.
+
+``/diagnostics``: ROS default profile (reliable, volatile, keep last 10), as diagnostic_updater.
+
+``/rosout``: rcl's ``rcl_qos_profile_rosout_default``: reliable, transient local, keep last 1000,
+lifespan 10 s.
+
+``/supervisor/state``: reliable, transient local, keep last 1: latched, so a node or tool that
+starts late still learns the current run state.
+
+Services: ROS's services default (reliable, volatile, keep last 10).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Final, Literal
+
+from msgs_py import topics
+
+if TYPE_CHECKING:
+    from rclpy.qos import QoSProfile
+
+Reliability = Literal["reliable", "best_effort"]
+Durability = Literal["volatile", "transient_local"]
+
+RMW_DURATION_INFINITE_NS: Final = 9223372036854775807
+"""rmw's "infinite" duration (``RMW_DURATION_INFINITE``), as rosbag2 stores it: 9223372036 s
+854775807 ns."""
+
+
+@dataclass(frozen=True, slots=True)
+class QosSpec:
+    """A keep-last QoS profile as plain data.
+
+    ``depth`` is the history depth (samples); ``lifespan_ns`` 0 means infinite (the rmw default).
+    Deadline and liveliness lease stay at the rmw defaults (infinite), liveliness is automatic.
+    """
+
+    reliability: Reliability
+    durability: Durability
+    depth: int
+    lifespan_ns: int = 0
+
+    def __post_init__(self) -> None:
+        if self.reliability not in ("reliable", "best_effort"):
+            raise ValueError(
+                f"reliability must be 'reliable' or 'best_effort', got {self.reliability!r}"
+            )
+        if self.durability not in ("volatile", "transient_local"):
+            raise ValueError(
+                f"durability must be 'volatile' or 'transient_local', got {self.durability!r}"
+            )
+        if self.depth < 1:
+            raise ValueError(f"depth must be >= 1 sample, got {self.depth}")
+        if self.lifespan_ns < 0:
+            raise ValueError(f"lifespan_ns must be >= 0 ns (0 = infinite), got {self.lifespan_ns}")
+
+
+CONTROL: Final = QosSpec("reliable", "volatile", 10)
+CLOCK: Final = QosSpec("best_effort", "volatile", 1)
+DIAGNOSTICS: Final = QosSpec("reliable", "volatile", 10)
+ROSOUT: Final = QosSpec("reliable", "transient_local", 1000, lifespan_ns=10_000_000_000)
+LATCHED: Final = QosSpec("reliable", "transient_local", 1)
+SERVICES: Final = QosSpec("reliable", "volatile", 10)
+
+RECORDER_DEPTH: Final = 1000
+"""History depth of the recorder's subscriptions (1 s of a 1 kHz topic)."""
+
+TOPIC_QOS: Final[dict[str, QosSpec]] = {
+    topics.BALANCE_WRENCH: CONTROL,
+    topics.MODEL_TARGET: CONTROL,
+    topics.PLATFORM_SETPOINT: CONTROL,
+    topics.PLATFORM_JOINT_STATES: CONTROL,
+    topics.PLATFORM_MEASURED: CONTROL,
+    topics.DIAGNOSTICS: DIAGNOSTICS,
+    topics.CLOCK_TOPIC: CLOCK,
+    topics.ROSOUT: ROSOUT,
+    topics.SUPERVISOR_STATE: LATCHED,
+}
+"""The QoS every publisher of a project topic offers (and every subscriber requests)."""
+
+
+def qos_for(topic: str) -> QosSpec:
+    """The :class:`QosSpec` of a project topic; ``KeyError`` naming the known topics otherwise."""
+    try:
+        return TOPIC_QOS[topic]
+    except KeyError:
+        raise KeyError(
+            f"no QoS for topic {topic!r}; known topics: {', '.join(TOPIC_QOS)}"
+        ) from None
+
+
+def recorder_qos(topic: str) -> QosSpec:
+    """The profile the recorder subscribes with: the topic's, with a :data:`RECORDER_DEPTH` history.
+
+    Reliability and durability are the publisher's, so the subscription matches and, for latched
+    topics, receives the last sample.
+    """
+    spec = qos_for(topic)
+    return QosSpec(
+        spec.reliability, spec.durability, max(spec.depth, RECORDER_DEPTH), spec.lifespan_ns
+    )
+
+
+def _split_ns(duration_ns: int) -> dict[str, int]:
+    sec, nsec = divmod(duration_ns, 1_000_000_000)
+    return {"sec": sec, "nsec": nsec}
+
+
+def to_rosbag2_dict(spec: QosSpec) -> dict[str, Any]:
+    """The profile as one entry of rosbag2's ``offered_qos_profiles`` (metadata version 9 form)."""
+    infinite = _split_ns(RMW_DURATION_INFINITE_NS)
+    return {
+        "history": "keep_last",
+        "depth": spec.depth,
+        "reliability": spec.reliability,
+        "durability": spec.durability,
+        "deadline": dict(infinite),
+        "lifespan": _split_ns(spec.lifespan_ns) if spec.lifespan_ns else dict(infinite),
+        "liveliness": "automatic",
+        "liveliness_lease_duration": dict(infinite),
+        "avoid_ros_namespace_conventions": False,
+    }
+
+
+def to_rclpy(spec: QosSpec) -> QoSProfile:
+    """The ``rclpy.qos.QoSProfile`` of ``spec`` (imports rclpy: call it from ``ros_nodes``)."""
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    reliability = {
+        "reliable": ReliabilityPolicy.RELIABLE,
+        "best_effort": ReliabilityPolicy.BEST_EFFORT,
+    }[spec.reliability]
+    durability = {
+        "volatile": DurabilityPolicy.VOLATILE,
+        "transient_local": DurabilityPolicy.TRANSIENT_LOCAL,
+    }[spec.durability]
+    profile = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=spec.depth,
+        reliability=reliability,
+        durability=durability,
+    )
+    if spec.lifespan_ns:
+        profile.lifespan = Duration(nanoseconds=spec.lifespan_ns)
+    return profile
