@@ -25,9 +25,8 @@ def test_tip_force_deflection_is_pl3_over_3ei(model):
     w = static_response(model, tip, np.array([0, 0, 1.0, 0, 0, 0]))[tip]
     expected = L**3 / (3 * EI)
     assert w[UZ] == pytest.approx(expected, rel=1e-9), f"tip u_z {w[UZ]} m vs PL^3/3EI {expected} m"
-    assert w[RX] == pytest.approx(L**2 / (2 * EI), rel=1e-9), (
-        "tip slope PL^2/2EI (theta_x = du_z/dy)"
-    )
+    slope = L**2 / (2 * EI)  # PL^2/2EI, with theta_x = du_z/dy
+    assert w[RX] == pytest.approx(slope, rel=1e-9), f"tip slope {w[RX]} vs {slope}"
 
 
 def test_tip_moment_bending_in_both_planes(model):

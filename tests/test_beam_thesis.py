@@ -43,9 +43,8 @@ def test_static_tip_uz_by_independent_integration():
     span = ends[-1]
     expected = np.sum(((span - starts) ** 2 - (span - ends) ** 2) / 2 / (e * i_yy))
     config = load_beam_config(default_beam_config_path())
-    assert beam_report(config)["static"]["tip_uz_under_unit_mx_m"] == pytest.approx(
-        expected, rel=1e-7
-    )
+    got = beam_report(config)["static"]["tip_uz_under_unit_mx_m"]
+    assert got == pytest.approx(expected, rel=1e-7)
 
 
 def test_mass_and_inertia(tuned):
