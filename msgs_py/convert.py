@@ -139,13 +139,14 @@ def _pair(values: ArrayLike, what: str) -> NDArray[np.float64]:
     return array
 
 
-def _fill_sequence(sequence: Any, values: NDArray[np.float64]) -> Any:
-    """Write ``values`` into ``sequence`` in place if it has the right length, else a new list."""
+def _set_sequence(owner: Any, field: str, values: NDArray[np.float64]) -> None:
+    """Write ``values`` into ``owner.field`` in place if it has the right length, else assign."""
+    sequence = getattr(owner, field)
     if len(sequence) == len(values):
         for index, value in enumerate(values):
             sequence[index] = float(value)
-        return sequence
-    return [float(value) for value in values]
+    else:
+        setattr(owner, field, [float(value) for value in values])
 
 
 def joint_trajectory_to_msg(
@@ -175,9 +176,8 @@ def joint_trajectory_to_msg(
     if len(msg.points) != 1:
         msg.points = [JointTrajectoryPoint()]
     point = msg.points[0]
-    point.positions = _fill_sequence(point.positions, rows[POSITION])
-    point.velocities = _fill_sequence(point.velocities, rows[VELOCITY])
-    point.accelerations = _fill_sequence(point.accelerations, rows[ACCELERATION])
+    for row, field in _POINT_FIELDS:
+        _set_sequence(point, field, rows[row])
     if len(point.effort):
         point.effort = []
     point.time_from_start.sec = 0
@@ -230,8 +230,8 @@ def joint_state_to_msg(
     msg.header.frame_id = PLATFORM_FRAME
     if tuple(msg.name) != JOINT_NAMES:
         msg.name = list(JOINT_NAMES)
-    msg.position = _fill_sequence(msg.position, position)
-    msg.velocity = _fill_sequence(msg.velocity, velocity)
+    _set_sequence(msg, "position", position)
+    _set_sequence(msg, "velocity", velocity)
     if len(msg.effort):
         msg.effort = []
     return msg
