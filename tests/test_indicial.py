@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
@@ -15,6 +17,8 @@ from sim_core.aero.indicial import (
 )
 from sim_core.errors import ConfigError
 
+Formula = Callable[[np.ndarray], np.ndarray]
+
 
 def wagner_formula(s: np.ndarray) -> np.ndarray:
     return 1 - 0.165 * np.exp(-0.0455 * s) - 0.335 * np.exp(-0.3 * s)
@@ -24,7 +28,9 @@ def kuessner_formula(s: np.ndarray) -> np.ndarray:
     return 1 - 0.5 * np.exp(-0.13 * s) - 0.5 * np.exp(-s)
 
 
-def exact_step_response(a, b, c, d, times: np.ndarray) -> np.ndarray:
+def exact_step_response(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, times: np.ndarray
+) -> np.ndarray:
     """Unit-step response by the matrix exponential of the augmented system (x, u)' = (Ax+Bu, 0)."""
     n = a.shape[0]
     aug = np.zeros((n + 1, n + 1))
@@ -43,7 +49,7 @@ S = np.array([0.0, 0.1, 0.5, 1.0, 2.0, 5.0, 10.0, 30.0, 100.0, 400.0])
 @pytest.mark.parametrize(
     ("function", "formula"), [(WAGNER_JONES, wagner_formula), (KUESSNER_JONES, kuessner_formula)]
 )
-def test_step_response_in_semichords(function: IndicialFunction, formula) -> None:
+def test_step_response_in_semichords(function: IndicialFunction, formula: Formula) -> None:
     a, b, c, d = lag_state_space_semichords(function)
     assert a.shape == (2, 2) and b.shape == (2, 1) and c.shape == (1, 2) and d.shape == (1, 1)
     np.testing.assert_allclose(exact_step_response(a, b, c, d, S), formula(S), rtol=0, atol=1e-6)
@@ -53,7 +59,7 @@ def test_step_response_in_semichords(function: IndicialFunction, formula) -> Non
 @pytest.mark.parametrize(
     ("function", "formula"), [(WAGNER_JONES, wagner_formula), (KUESSNER_JONES, kuessner_formula)]
 )
-def test_step_response_in_physical_time(function: IndicialFunction, formula) -> None:
+def test_step_response_in_physical_time(function: IndicialFunction, formula: Formula) -> None:
     speed, semichord = 20.0, 0.1  # 200 semichords per second
     a, b, c, d = lag_state_space(function, speed, semichord)
     times = S * semichord / speed

@@ -21,7 +21,11 @@ STRIP = Strip(semichord_m=0.1, span_m=0.05, elastic_axis=-0.3)
 def steady_loads(strip: Strip, q: np.ndarray, qdot: np.ndarray, gust: float = 0.0) -> np.ndarray:
     """Loads with the lag states settled (x' = 0) for constant q, q' and w_g."""
     model = strip_model([strip], U, RHO)
-    rhs = model.state_input_q @ q + model.state_input_qdot @ qdot + model.state_input_gust[:, 0] * gust
+    rhs = (
+        model.state_input_q @ q
+        + model.state_input_qdot @ qdot
+        + model.state_input_gust[:, 0] * gust
+    )
     x = -np.linalg.solve(model.state_matrix, rhs)
     return model.loads(q, qdot, np.zeros(2), x, np.array([gust]))
 
@@ -47,7 +51,9 @@ def test_quasi_steady_heave_rate_and_gust() -> None:
     assert moment == pytest.approx(0.1 * 0.2 * lift, rel=1e-12)
 
 
-def theodorsen_section(b, a, rho, speed, omega, c_k, dy):
+def theodorsen_section(
+    b: float, a: float, *, rho: float, speed: float, omega: float, c_k: complex, dy: float
+) -> np.ndarray:
     """Independent Theodorsen loads (Hodges and Pierce eqs 5.293-5.294), h positive down.
 
     Returns the 2x2 complex matrix from (h, alpha) amplitudes to (L up, M_EA nose up) per dy.
@@ -58,13 +64,12 @@ def theodorsen_section(b, a, rho, speed, omega, c_k, dy):
     lift = np.array(
         [
             math.pi * rho * b**2 * s**2 + circ * s,
-            math.pi * rho * b**2 * (speed * s - b * a * s**2)
-            + circ * (speed + b * (0.5 - a) * s),
+            math.pi * rho * b**2 * (speed * s - b * a * s**2) + circ * (speed + b * (0.5 - a) * s),
         ]
     )
     # M_1/4 = -pi rho b^3 [h''/2 + U alpha' + b (1/8 - a/2) alpha'']; M_EA = M_1/4 + b(1/2 + a) L
-    m_quarter = -math.pi * rho * b**3 * np.array(
-        [0.5 * s**2, speed * s + b * (0.125 - 0.5 * a) * s**2]
+    m_quarter = (
+        -math.pi * rho * b**3 * np.array([0.5 * s**2, speed * s + b * (0.125 - 0.5 * a) * s**2])
     )
     moment = m_quarter + b * (0.5 + a) * lift
     return np.vstack([lift, moment]) * dy
@@ -75,7 +80,9 @@ def test_state_space_equals_theodorsen_with_jones_c(omega: float) -> None:
     b, a = STRIP.semichord_m, STRIP.elastic_axis
     k = omega * b / U
     c_jones = 1 - 0.165 / (1 - 0.0455j / k) - 0.335 / (1 - 0.3j / k)
-    reference = theodorsen_section(b, a, RHO, U, omega, c_jones, STRIP.span_m)
+    reference = theodorsen_section(
+        b, a, rho=RHO, speed=U, omega=omega, c_k=c_jones, dy=STRIP.span_m
+    )
     reference[:, 0] *= -1  # h = -z: the project's heave column is minus Theodorsen's
     motion, _ = strip_model([STRIP], U, RHO).transfer(omega)
     np.testing.assert_allclose(motion, reference, rtol=1e-10, atol=1e-12)
@@ -86,7 +93,7 @@ def test_state_space_equals_theodorsen_with_jones_c(omega: float) -> None:
 def test_harmonic_loads_with_exact_theodorsen() -> None:
     omega = 30.0
     c_exact = complex(theodorsen(omega * STRIP.semichord_m / U))
-    reference = theodorsen_section(0.1, -0.3, RHO, U, omega, c_exact, STRIP.span_m)
+    reference = theodorsen_section(0.1, -0.3, rho=RHO, speed=U, omega=omega, c_k=c_exact, dy=0.05)
     reference[:, 0] *= -1
     np.testing.assert_allclose(harmonic_load_matrix([STRIP], U, RHO, omega), reference, rtol=1e-12)
 
@@ -156,18 +163,19 @@ def test_couple_structure_shapes_and_errors() -> None:
         couple_structure(mass, np.zeros((2, 2)), stiffness, model, np.eye(3))
 
 
-@pytest.mark.parametrize(("speed", "density", "field"), [(-5.0, RHO, "speed_m_s"),
-                                                         (0.0, RHO, "speed_m_s"),
-                                                         (U, 0.0, "density_kg_m3")])
+@pytest.mark.parametrize(
+    ("speed", "density", "field"),
+    [(-5.0, RHO, "speed_m_s"), (0.0, RHO, "speed_m_s"), (U, 0.0, "density_kg_m3")],
+)
 def test_bad_flow_raises(speed: float, density: float, field: str) -> None:
     with pytest.raises(ConfigError, match=rf"{field} = .*expected a finite number > 0"):
         strip_model([STRIP], speed, density)
 
 
 def test_bad_strip_raises() -> None:
-    with pytest.raises(ConfigError, match="semichord_m = -0.1"):
+    with pytest.raises(ConfigError, match=r"semichord_m = -0\.1"):
         Strip(semichord_m=-0.1, span_m=0.05)
-    with pytest.raises(ConfigError, match="elastic_axis = 1.5"):
+    with pytest.raises(ConfigError, match=r"elastic_axis = 1\.5"):
         Strip(semichord_m=0.1, span_m=0.05, elastic_axis=1.5)
     with pytest.raises(ConfigError, match="at least one"):
         strip_model([], U, RHO)

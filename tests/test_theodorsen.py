@@ -16,8 +16,12 @@ REFERENCE = [(0.1, 0.8319 - 0.1723j), (0.5, 0.5979 - 0.1507j), (1.0, 0.5394 - 0.
 @pytest.mark.parametrize(("k", "expected"), REFERENCE)
 def test_theodorsen_matches_tabulated_values(k: float, expected: complex) -> None:
     value = complex(theodorsen(k))
-    assert abs(value.real - expected.real) < 1e-4, f"F({k}) = {value.real:.5f}, table {expected.real}"
-    assert abs(value.imag - expected.imag) < 1e-4, f"G({k}) = {value.imag:.5f}, table {expected.imag}"
+    assert abs(value.real - expected.real) < 1e-4, (
+        f"F({k}) = {value.real:.5f}, table {expected.real}"
+    )
+    assert abs(value.imag - expected.imag) < 1e-4, (
+        f"G({k}) = {value.imag:.5f}, table {expected.imag}"
+    )
 
 
 def test_theodorsen_equals_bessel_form() -> None:

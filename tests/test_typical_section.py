@@ -35,6 +35,7 @@ def test_flutter_with_jones_states() -> None:
     assert result.flutter_eigenvalue is not None
     assert abs(result.flutter_eigenvalue.real) < 1e-6
     # flutter lies between the uncoupled plunge (0.4) and pitch (1.0) frequencies
+    assert result.flutter_frequency_rad_s is not None
     assert 0.4 < result.flutter_frequency_rad_s < 1.0
 
 
@@ -112,7 +113,7 @@ def test_find_flutter_on_synthetic_systems() -> None:
 def test_bad_input_raises() -> None:
     with pytest.raises(ConfigError, match="strictly increasing"):
         find_flutter([1.0, 0.5], lambda u: np.eye(2))
-    with pytest.raises(ConfigError, match="speed_m_s = -1.0"):
+    with pytest.raises(ConfigError, match=r"speed_m_s = -1\.0"):
         state_matrix(HODGES_PIERCE, -1.0)
     with pytest.raises(ConfigError, match="mass_ratio = -20"):
         TypicalSection(mass_ratio=-20.0)
