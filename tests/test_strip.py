@@ -54,7 +54,7 @@ def test_quasi_steady_heave_rate_and_gust() -> None:
 def theodorsen_section(
     b: float, a: float, *, rho: float, speed: float, omega: float, c_k: complex, dy: float
 ) -> np.ndarray:
-    """Independent Theodorsen loads (Hodges and Pierce eqs 5.293-5.294), h positive down.
+    """Independent Theodorsen loads (Hodges and Pierce ch. 5), h positive down.
 
     Returns the 2x2 complex matrix from (h, alpha) amplitudes to (L up, M_EA nose up) per dy.
     """

@@ -2,8 +2,8 @@ r"""Indicial (step-response) functions of thin-aerofoil theory and their lag-sta
 
 Distance travelled is measured in semichords, :math:`s = U t / b` (``U`` airspeed in m/s, ``t``
 time in s, ``b`` semichord in m). Both functions are R.T. Jones' two-exponential fits
-(Jones 1940, NACA Report 681; Bisplinghoff, Ashley and Halfman, *Aeroelasticity*, eqs 5-324 and
-5-406; Leishman, *Principles of Helicopter Aerodynamics*, 2nd ed., sec. 8.14-8.16):
+(Jones 1940, NACA Report 681; Bisplinghoff, Ashley and Halfman, *Aeroelasticity*, ch. 5;
+Leishman, *Principles of Helicopter Aerodynamics*, 2nd ed., ch. 8):
 
 * Wagner, lift growth after a step change of angle of attack (downwash),
   :math:`\phi(s) = 1 - 0.165 e^{-0.0455 s} - 0.335 e^{-0.3 s}`;
@@ -14,7 +14,7 @@ time in s, ``b`` semichord in m). Both functions are R.T. Jones' two-exponential
 Both are of the form :math:`f(s) = 1 - \sum_j A_j e^{-b_j s}`. By Duhamel's integral the response
 to an arbitrary input w(t) (m/s, a downwash or a gust velocity) is
 :math:`y(t) = w(0) f(s) + \int_0^s \frac{dw}{d\sigma} f(s - \sigma) d\sigma`. Integrating by
-parts and introducing one lag state per exponential (Leishman eq 8.165-8.170),
+parts and introducing one lag state per exponential (Leishman ch. 8),
 
 .. math::
 

@@ -15,9 +15,9 @@ Project sign convention (used for every input and output here)
 
 Theodorsen's plunge ``h`` is positive down, so ``h = -z`` and ``alpha = theta``.
 
-Equations (per unit span; Theodorsen 1935; Bisplinghoff, Ashley and Halfman sec. 5-6;
-Fung sec. 6.9; Hodges and Pierce, *Introduction to Structural Dynamics and Aeroelasticity*,
-2nd ed., eqs 5.293-5.294)
+Equations (per unit span; Theodorsen 1935; Bisplinghoff, Ashley and Halfman ch. 5;
+Fung ch. 6; Hodges and Pierce, *Introduction to Structural Dynamics and Aeroelasticity*,
+2nd ed., ch. 5)
 -----------------------------------------------------------------------------------------------
 Downwash at the three-quarter chord, the input of the circulation,
 
@@ -36,7 +36,7 @@ Non-circulatory (apparent-mass) loads, with the 2D potential-flow value (not sca
 Circulatory loads act at the quarter chord, ``e_b = b(1/2 + a)`` ahead of the EA. In the frequency
 domain :math:`L_c = c_{l\alpha}\rho U b\, C(k)\, w`; in the time domain the Wagner function of
 :mod:`sim_core.aero.indicial` with its two lag states (Leishman, *Principles of Helicopter
-Aerodynamics*, sec. 8.14.1):
+Aerodynamics*, 2nd ed., ch. 8, indicial methods):
 
 .. math::
 

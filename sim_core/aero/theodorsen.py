@@ -3,8 +3,8 @@ r"""Theodorsen's lift-deficiency function C(k) and its R.T. Jones rational appro
 For harmonic motion of a thin aerofoil at reduced frequency :math:`k = \omega b / U` (``b`` the
 semichord in m, ``U`` the airspeed in m/s, :math:`\omega` in rad/s) the circulatory lift is the
 quasi-steady lift times Theodorsen's function (Theodorsen 1935, NACA Report 496; Bisplinghoff,
-Ashley and Halfman, *Aeroelasticity*, eq 5-311; Fung, *An Introduction to the Theory of
-Aeroelasticity*, sec. 6.9):
+Ashley and Halfman, *Aeroelasticity*, ch. 5; Fung, *An Introduction to the Theory of
+Aeroelasticity*, ch. 6):
 
 .. math::
 

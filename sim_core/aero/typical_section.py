@@ -15,10 +15,10 @@ Structural equations in the project convention (z heave up, theta nose up, per u
     m\ddot z - m b x_\theta\ddot\theta + m\omega_h^2 z = L, \qquad
     -m b x_\theta\ddot z + I_P\ddot\theta + I_P\omega_\theta^2\theta = M,
 
-which is Hodges and Pierce's eq 5.2 with h = -z. The loads come from
+which are Hodges and Pierce's typical-section equations with h = -z. The loads come from
 :mod:`sim_core.aero.strip` (one strip of unit span).
 
-k-method (Bisplinghoff, Ashley and Halfman sec. 9-6; Hodges and Pierce sec. 5.6): for harmonic
+k-method (Bisplinghoff, Ashley and Halfman ch. 9; Hodges and Pierce ch. 5): for harmonic
 motion with artificial structural damping g, :math:`[-\omega^2 M + (1 + i g) K]\hat q =
 \omega^2\mathcal{A}(k)\hat q`, with :math:`\mathcal{A}(k) = Q(\omega, U=\omega b/k)/\omega^2`
 independent of omega; the eigenvalues :math:`Z = (1 + i g)/\omega^2` of
