@@ -1,0 +1,355 @@
+"""Bags: written by msgs_py.bag, read back by rosbags and by the mcap reader; SIGKILL survival."""
+
+from __future__ import annotations
+
+import os
+import selectors
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2._dynamic import serialize_dynamic
+from rcl_interfaces.msg import Log
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+from std_msgs.msg import String
+
+from msgs_py import bag, convert, qos, schemas, topics
+from sim_core.errors import DataError
+
+REPO = Path(__file__).resolve().parents[1]
+N_STEPS = 400
+CONFIG_TEXT = "run:\n  mode: feedback\n  loop_rate_hz: 1000\n"
+T0_NS = 1_700_000_000_000_000_000
+
+
+def _wrench(step: int) -> np.ndarray:
+    return np.array([0.1, -0.2, 30.0, 4.5, -0.75, 0.01]) * (1 + step) + step * 1e-3
+
+
+def _motion(step: int) -> np.ndarray:
+    return np.array([[0.01, 0.02], [0.3, -0.4], [5.0, -6.0]]) * np.sin(0.01 * step + 0.1)
+
+
+def _stamp(step: int) -> int:
+    return T0_NS + step * 1_000_000
+
+
+def _write_run(path: Path) -> dict[str, int]:
+    """A bag with every recorded type, through both write paths; returns the per-topic counts."""
+    wrench_encoder = serialize_dynamic(
+        topics.WRENCH_STAMPED, schemas.schema_text(topics.WRENCH_STAMPED)
+    )[topics.WRENCH_STAMPED]
+    with bag.BagWriter(path, config_text=CONFIG_TEXT, software_version="9.9.9") as writer:
+        assert (path / bag.METADATA_FILE).is_file(), "metadata.yaml must exist from the start"
+        for step in range(N_STEPS):
+            stamp = _stamp(step)
+            wrench_msg = convert.wrench_to_msg(_wrench(step), stamp)
+            # the recorder path: CDR bytes as received
+            writer.write_serialized(topics.BALANCE_WRENCH, stamp, wrench_encoder(wrench_msg))
+            writer.write_message(
+                topics.MODEL_TARGET, stamp, convert.joint_trajectory_to_msg(*_motion(step), stamp)
+            )
+            writer.write_message(
+                topics.PLATFORM_SETPOINT,
+                stamp,
+                convert.joint_trajectory_to_msg(*(_motion(step) * 0.5), stamp),
+            )
+            motion = _motion(step) * 0.25
+            writer.write_message(
+                topics.PLATFORM_JOINT_STATES,
+                stamp,
+                convert.joint_state_to_msg(motion[0], motion[1], stamp),
+            )
+            writer.write_message(
+                topics.PLATFORM_MEASURED, stamp, convert.joint_trajectory_to_msg(*motion, stamp)
+            )
+            writer.write_message(topics.CLOCK_TOPIC, stamp, convert.clock_to_msg(stamp))
+            if step % 100 == 0:
+                status = convert.diagnostic_status(
+                    convert.DiagnosticLevel.WARN if step else convert.DiagnosticLevel.OK,
+                    "platform",
+                    f"step {step}",
+                    {"step": step},
+                )
+                writer.write_message(
+                    topics.DIAGNOSTICS, stamp, convert.diagnostic_array([status], stamp)
+                )
+                log = Log(level=20, name="supervisor", msg=f"step {step}", line=step)
+                log.stamp = convert.stamp_ns_to_time(stamp)
+                writer.write_message(topics.ROSOUT, stamp, log)
+        writer.write_message(topics.SUPERVISOR_STATE, _stamp(N_STEPS), String(data="DONE"))
+        writer.write_message(
+            topics.SUPERVISOR_STATE, _stamp(N_STEPS), {"data": "IDLE"}, publish_time_ns=_stamp(0)
+        )
+    per_hundred = N_STEPS // 100
+    return {
+        topics.BALANCE_WRENCH: N_STEPS,
+        topics.MODEL_TARGET: N_STEPS,
+        topics.PLATFORM_SETPOINT: N_STEPS,
+        topics.PLATFORM_JOINT_STATES: N_STEPS,
+        topics.PLATFORM_MEASURED: N_STEPS,
+        topics.CLOCK_TOPIC: N_STEPS,
+        topics.DIAGNOSTICS: per_hundred,
+        topics.ROSOUT: per_hundred,
+        topics.SUPERVISOR_STATE: 2,
+    }
+
+
+@pytest.fixture(scope="module")
+def run_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, int]]:
+    path = tmp_path_factory.mktemp("bags") / "run"
+    return path, _write_run(path)
+
+
+def _check_values(topic: str, stamp_ns: int, message: Any, steps: dict[str, int]) -> None:
+    """Check a decoded message (mcap_ros2 or rosbags object) against what was written."""
+    if topic in (topics.DIAGNOSTICS, topics.ROSOUT, topics.SUPERVISOR_STATE):
+        return
+    step = steps[topic]
+    steps[topic] += 1
+    assert stamp_ns == _stamp(step), topic
+    if topic == topics.BALANCE_WRENCH:
+        np.testing.assert_array_equal(convert.wrench_from_msg(message), _wrench(step))
+        assert convert.header_stamp_ns(message) == _stamp(step)
+    elif topic == topics.MODEL_TARGET:
+        np.testing.assert_array_equal(convert.joint_trajectory_from_msg(message), _motion(step))
+    elif topic == topics.PLATFORM_SETPOINT:
+        np.testing.assert_array_equal(
+            convert.joint_trajectory_from_msg(message), _motion(step) * 0.5
+        )
+    elif topic == topics.PLATFORM_JOINT_STATES:
+        expected = (_motion(step) * 0.25)[:2]
+        np.testing.assert_array_equal(convert.joint_state_from_msg(message), expected)
+    elif topic == topics.PLATFORM_MEASURED:
+        np.testing.assert_array_equal(
+            convert.joint_trajectory_from_msg(message), _motion(step) * 0.25
+        )
+    elif topic == topics.CLOCK_TOPIC:
+        assert convert.clock_from_msg(message) == _stamp(step)
+
+
+def test_mcap_reader_round_trip(run_bag: tuple[Path, dict[str, int]]) -> None:
+    path, counts = run_bag
+    assert bag.is_finished(path)
+    steps = dict.fromkeys(counts, 0)
+    read_counts = dict.fromkeys(counts, 0)
+    other: dict[str, list[Any]] = {topics.DIAGNOSTICS: [], topics.ROSOUT: [], "state": []}
+    for topic, stamp_ns, message in bag.read_bag(path):
+        read_counts[topic] += 1
+        _check_values(topic, stamp_ns, message, steps)
+        if topic == topics.DIAGNOSTICS:
+            other[topic].append(convert.diagnostic_from_msg(message.status[0]))
+        elif topic == topics.ROSOUT:
+            other[topic].append((message.level, message.name, message.msg, message.line))
+        elif topic == topics.SUPERVISOR_STATE:
+            other["state"].append(message.data)
+    assert read_counts == counts
+    assert [r.message for r in other[topics.DIAGNOSTICS]] == ["step 0", "step 100", "step 200",
+                                                            "step 300"]  # fmt: skip
+    assert other[topics.DIAGNOSTICS][1].level == convert.DiagnosticLevel.WARN
+    assert other[topics.DIAGNOSTICS][1].values == {"step": "100"}
+    assert other[topics.ROSOUT][3] == (20, "supervisor", "step 300", 300)
+    assert other["state"] == ["DONE", "IDLE"]
+
+
+def test_mcap_file_follows_the_ros2_profile(run_bag: tuple[Path, dict[str, int]]) -> None:
+    path, counts = run_bag
+    with bag.mcap_file(path).open("rb") as stream:
+        reader = make_reader(stream)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        assert summary.statistics.message_count == sum(counts.values())
+        assert len(summary.chunk_indexes) > 1, "small chunks expected"
+        assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
+        assert {s.name for s in summary.schemas.values()} == set(topics.RECORDED_TYPES)
+        assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+        for schema in summary.schemas.values():
+            assert schema.data.decode() == schemas.schema_text(schema.name)
+        channels = {c.topic: c for c in summary.channels.values()}
+        assert set(channels) == set(counts)
+        for topic, channel in channels.items():
+            assert channel.message_encoding == "cdr"
+            assert summary.schemas[channel.schema_id].name == topics.TOPICS[topic].type_name
+            offered = yaml.safe_load(channel.metadata["offered_qos_profiles"])
+            assert offered == [qos.to_rosbag2_dict(qos.qos_for(topic))]
+            assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert metadata[bag.RUN_METADATA_NAME]["software_version"] == "9.9.9"
+        assert yaml.safe_load(metadata["rosbag2"]["serialized_metadata"])["message_count"] == sum(
+            counts.values()
+        )
+        attachments = {a.name: a for a in reader.iter_attachments()}
+        assert attachments[bag.CONFIG_ATTACHMENT].data.decode() == CONFIG_TEXT
+        assert attachments[bag.CONFIG_ATTACHMENT].media_type == "application/yaml"
+    info, config = bag.read_run_info(path)
+    assert config == CONFIG_TEXT and info["software_version"] == "9.9.9"
+
+
+def test_metadata_yaml_matches_contents(run_bag: tuple[Path, dict[str, int]]) -> None:
+    path, counts = run_bag
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9
+    assert info["storage_identifier"] == "mcap"
+    assert info["relative_file_paths"] == ["run_0.mcap"]
+    assert (path / "run_0.mcap").is_file()
+    assert info["message_count"] == sum(counts.values())
+    assert info["starting_time"]["nanoseconds_since_epoch"] == _stamp(0)
+    assert info["duration"]["nanoseconds"] == _stamp(N_STEPS) - _stamp(0)
+    assert info["files"][0]["message_count"] == sum(counts.values())
+    assert info["ros_distro"] == "jazzy"
+    assert info["custom_data"]["software_version"] == "9.9.9"
+    listed = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    assert {name: t["message_count"] for name, t in listed.items()} == counts
+    for name, entry in listed.items():
+        metadata = entry["topic_metadata"]
+        assert metadata["type"] == topics.TOPICS[name].type_name
+        assert metadata["serialization_format"] == "cdr"
+        assert metadata["type_description_hash"] == schemas.type_hash(metadata["type"])
+        assert metadata["offered_qos_profiles"] == [qos.to_rosbag2_dict(qos.qos_for(name))]
+
+
+def test_rosbags_reads_the_bag(run_bag: tuple[Path, dict[str, int]]) -> None:
+    path, counts = run_bag
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(path) as reader:
+        assert reader.message_count == sum(counts.values())
+        assert reader.ros_distro == "jazzy"
+        assert {c.topic: c.msgcount for c in reader.connections} == counts
+        for connection in reader.connections:
+            assert connection.msgtype == topics.TOPICS[connection.topic].type_name
+            assert connection.digest == schemas.type_hash(connection.msgtype)
+            (profile,) = connection.ext.offered_qos_profiles
+            spec = qos.qos_for(connection.topic)
+            assert profile.depth == spec.depth
+            assert profile.reliability.name.lower() == spec.reliability
+            assert profile.durability.name.lower() == spec.durability
+        steps = dict.fromkeys(counts, 0)
+        seen = 0
+        for connection, stamp_ns, raw in reader.messages():
+            message = store.deserialize_cdr(raw, connection.msgtype)
+            _check_values(connection.topic, stamp_ns, message, steps)
+            seen += 1
+        assert seen == sum(counts.values())
+        assert steps[topics.BALANCE_WRENCH] == N_STEPS
+
+
+def test_writer_rejects_misuse(tmp_path: Path) -> None:
+    with bag.BagWriter(tmp_path / "a") as writer:
+        with pytest.raises(DataError, match="add_topic"):
+            writer.write_serialized("/not/ours", 0, b"")
+        with pytest.raises(DataError, match="cannot encode"):
+            writer.write_message(topics.BALANCE_WRENCH, 0, {"wrench": {"force": {"x": "?"}}})
+        writer.add_topic("/extra/wrench", topics.WRENCH_STAMPED, qos.CONTROL)
+        with pytest.raises(DataError, match="already"):
+            writer.add_topic("/extra/wrench")
+        metadata = bag.read_metadata(tmp_path / "a")
+        assert [t["topic_metadata"]["name"] for t in metadata["topics_with_message_count"]] == [
+            topics.BALANCE_WRENCH,
+            "/extra/wrench",
+        ], "metadata.yaml lists topics as they are added"
+    with pytest.raises(DataError, match="exists already"):
+        bag.BagWriter(tmp_path / "a")
+    with pytest.raises(DataError, match="closed"):
+        writer.write_serialized(topics.BALANCE_WRENCH, 0, b"")
+
+
+def test_time_based_flush_makes_every_message_durable(tmp_path: Path) -> None:
+    with bag.BagWriter(tmp_path / "b", flush_interval_ns=0) as writer:
+        for step in range(5):
+            writer.write_message(topics.CLOCK_TOPIC, _stamp(step), convert.clock_to_msg(step))
+            assert writer.durable_message_count == step + 1
+
+
+_KILLED_WRITER = r"""
+import sys
+from msgs_py import bag, convert, topics
+path = sys.argv[1]
+writer = bag.BagWriter(path, config_text="killed: true\n", chunk_size_bytes=4096,
+                       flush_interval_ns=None)
+durable = -1
+step = 0
+while True:
+    stamp = 1_000_000_000 + step * 1_000_000
+    writer.write_message(topics.BALANCE_WRENCH, stamp,
+                         convert.wrench_to_msg([step, 1, 2, 3, 4, 5], stamp))
+    step += 1
+    if writer.durable_message_count != durable:
+        durable = writer.durable_message_count
+        print(durable, flush=True)
+"""
+
+
+def test_bag_survives_sigkill(tmp_path: Path) -> None:
+    path = tmp_path / "killed"
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    process = subprocess.Popen(
+        [sys.executable, "-c", _KILLED_WRITER, str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    durable = 0
+    try:
+        selector = selectors.DefaultSelector()
+        assert process.stdout is not None
+        selector.register(process.stdout, selectors.EVENT_READ)
+        deadline = time.monotonic() + 60.0
+        while durable < 2000:
+            remaining = deadline - time.monotonic()
+            assert remaining > 0, "writer did not make 2000 messages durable within 60 s"
+            if not selector.select(timeout=remaining):
+                continue
+            line = process.stdout.readline()
+            assert line, f"writer exited early: {process.stderr.read() if process.stderr else ''}"
+            durable = int(line)
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait(timeout=30)
+        if process.stdout:
+            process.stdout.close()
+        if process.stderr:
+            process.stderr.close()
+    assert process.returncode == -signal.SIGKILL
+    assert not bag.is_finished(path), "a killed writer cannot have written the footer"
+    records = list(bag.read_bag(path))
+    assert len(records) >= durable, f"read {len(records)} messages, {durable} were durable"
+    for index, (topic, stamp_ns, message) in enumerate(records):
+        assert topic == topics.BALANCE_WRENCH
+        assert stamp_ns == 1_000_000_000 + index * 1_000_000
+        assert message.wrench.force.x == index
+    metadata = bag.read_metadata(path)
+    assert metadata["topics_with_message_count"][0]["topic_metadata"]["name"] == (
+        topics.BALANCE_WRENCH
+    )
+    info, config = bag.read_run_info(path)
+    assert config == "killed: true\n" and "software_version" in info
+
+
+def test_truncated_file_yields_a_prefix_of_the_messages(
+    run_bag: tuple[Path, dict[str, int]], tmp_path: Path
+) -> None:
+    """A file cut at any byte (a kill in the middle of a write) reads as a prefix, no error."""
+    source = bag.mcap_file(run_bag[0]).read_bytes()
+    full = [(topic, stamp) for topic, stamp, _ in bag.read_bag(run_bag[0])]
+    rng = np.random.default_rng(7)
+    cuts = sorted({*rng.integers(8, len(source), size=25).tolist(), 8, 9, len(source) - 1})
+    previous = 0
+    for cut in cuts:
+        target = tmp_path / f"cut_{cut}.mcap"
+        target.write_bytes(source[:cut])
+        assert not bag.is_finished(target)
+        got = [(topic, stamp) for topic, stamp, _ in bag.read_bag(target)]
+        assert got == full[: len(got)], f"cut at byte {cut}: not a prefix"
+        assert len(got) >= previous, f"cut at byte {cut}: fewer messages than a shorter cut"
+        previous = len(got)
+    assert previous == len(full), "cutting only the final magic byte must lose no message"
