@@ -13,8 +13,8 @@ guaranteed by this module, not by ruckig, whatever the target:
 1. *targets are sanitised*: a NaN or infinite component brakes both axes
    (``NONFINITE_INPUT``); finite targets are clipped to the velocity and acceleration limits, the
    target acceleration is reduced so that ``|v_t + a_t |a_t| / (2 J)| <= V`` (the target state must
-   not need to exceed V later), and the target position is clamped to the stroke minus the
-   distance a jerk-limited stop from the target state needs (``CLAMPED``);
+   not need to exceed V later); a target state whose jerk-limited stop would leave the stroke is
+   replaced by rest at the nearest stroke end (``CLAMPED``);
 2. *every candidate next state is checked* before it is published: finite, ``|v| <= V``,
    ``|a| <= A``, ``|a_new - a| <= J dt`` and, because ruckig community does not enforce position
    limits, the jerk-limited stop from the candidate stays inside the stroke;
@@ -287,11 +287,13 @@ class _Axis:
         lo, hi = stop_range(0.0, v_c, a_c, segments)
         p_lo = lim.stroke_min + self.edge_margin - lo
         p_hi = lim.stroke_max - self.edge_margin - hi
-        if p_lo > p_hi:  # the target motion cannot be stopped inside the stroke at all
+        if p_lo <= p_t <= p_hi:
+            p_c = p_t
+        else:  # the target motion cannot be stopped inside the stroke: stop at the stroke edge
+            p_c = min(
+                max(p_t, lim.stroke_min + self.edge_margin), lim.stroke_max - self.edge_margin
+            )
             v_c = a_c = 0.0
-            p_lo = lim.stroke_min + self.edge_margin
-            p_hi = lim.stroke_max - self.edge_margin
-        p_c = min(max(p_t, p_lo), p_hi)
         changed = p_c != p_t or v_c != v_t or a_c != a_t
         return p_c, v_c, a_c, changed
 
@@ -342,7 +344,10 @@ class _Axis:
             ok = self._calculate(p_c, v_c, a_c)
             self._set_plan_limits(1.0)
         if ok:
-            (p,), (v,), (a,) = self.scratch.at_time(self.dt)[:3]
+            if v_c == 0.0 and a_c == 0.0 and self.scratch.duration <= self.dt:
+                p, v, a = p_c, 0.0, 0.0  # a rest target reached within the period: no round-off
+            else:
+                (p,), (v,), (a,) = self.scratch.at_time(self.dt)[:3]
             if self.admissible(p, v, a):
                 self._accept(p, v, a)
                 self.scratch, self.committed = self.committed, self.scratch
