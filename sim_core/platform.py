@@ -158,7 +158,7 @@ class ServoAxisConfig(Validated):
         )
 
 
-# Frozen (immutable) config instances, safe as shared dataclass defaults (hence the RUF009 noqa).
+# Frozen (immutable) config instances, safe as shared dataclass defaults.
 _HEAVE_SERVO = ServoAxisConfig.heave_default()
 _PITCH_SERVO = ServoAxisConfig.pitch_default()
 _HEAVE_LIMITS = AxisLimits.heave_default()
@@ -170,10 +170,10 @@ class PlatformConfig(Validated):
     """The simulated heave-pitch platform: loop period, one servo and one envelope per axis."""
 
     period_s: float = param(0.001, description="loop period", unit="s", gt=0)
-    heave_servo: ServoAxisConfig = param(_HEAVE_SERVO, description="heave transfer system")  # noqa: RUF009
-    pitch_servo: ServoAxisConfig = param(_PITCH_SERVO, description="pitch transfer system")  # noqa: RUF009
-    heave_limits: AxisLimits = param(_HEAVE_LIMITS, description="heave envelope")  # noqa: RUF009
-    pitch_limits: AxisLimits = param(_PITCH_LIMITS, description="pitch envelope")  # noqa: RUF009
+    heave_servo: ServoAxisConfig = param(_HEAVE_SERVO, description="heave transfer system")
+    pitch_servo: ServoAxisConfig = param(_PITCH_SERVO, description="pitch transfer system")
+    heave_limits: AxisLimits = param(_HEAVE_LIMITS, description="heave envelope")
+    pitch_limits: AxisLimits = param(_PITCH_LIMITS, description="pitch envelope")
     seed: int = param(0, description="seed of the measurement noise generator", ge=0)
 
     def validate(self) -> None:

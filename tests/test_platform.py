@@ -28,7 +28,7 @@ DT = 0.001
 
 def _quiet_servo(**changes: float | str) -> ServoAxisConfig:
     """Default servo without noise, quantization or delay, with ``changes`` applied."""
-    base = {
+    base: dict[str, float | str] = {
         "delay_s": 0.0,
         "position_noise_std": 0.0,
         "velocity_noise_std": 0.0,

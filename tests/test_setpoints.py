@@ -187,7 +187,7 @@ class _FailingRuckig:
 def test_stroke_guard_brakes_a_planner_that_would_overshoot(start: float) -> None:
     generator = SetpointGenerator(CONFIG)
     generator.reset((start, 0.0))
-    generator._axes[0].otg = _OvershootingRuckig()  # type: ignore[assignment]
+    generator._axes[0].otg = _OvershootingRuckig()
     p, v, a, statuses = _run(generator, 600, _constant((0.0, 0.0)))
     _assert_envelope(p, v, a)
     assert statuses[SetpointStatus.STROKE_BRAKING] > 0
@@ -205,8 +205,8 @@ def test_ruckig_failure_continues_previous_trajectory_then_stops() -> None:
 
     generator = SetpointGenerator(CONFIG)
     p1, v1, a1, _ = _run(generator, 400, target)
-    generator._axes[0].otg = _FailingRuckig()  # type: ignore[assignment]
-    generator._axes[1].otg = _FailingRuckig()  # type: ignore[assignment]
+    generator._axes[0].otg = _FailingRuckig()
+    generator._axes[1].otg = _FailingRuckig()
     p2, v2, a2, statuses = _run(generator, 2000, lambda k: target(400 + k))
     p, v, a = np.vstack([p1, p2[1:]]), np.vstack([v1, v2[1:]]), np.vstack([a1, a2[1:]])
     _assert_envelope(p, v, a)
