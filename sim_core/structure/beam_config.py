@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from sim_core.errors import ConfigError
-from sim_core.schema import Validated, from_mapping, load_yaml, param
+from sim_core.schema import Validated, from_mapping, load_yaml, param, to_mapping
 
 _THESIS_KEYS = frozenset({"i_yy_m4", "j_m4", "i_zz_m4", "area_m2", "density_kg_m3"})
 _DIRECT_KEYS = frozenset(
@@ -243,6 +243,16 @@ def beam_config_from_mapping(data: Any, where: str = "") -> BeamConfig:
         )
     data["segments"] = [_segment(s, material, f"segments[{i}]") for i, s in enumerate(raw_segments)]
     return from_mapping(BeamConfig, data)
+
+
+def beam_config_to_mapping(config: BeamConfig) -> dict[str, Any]:
+    """Plain data of a beam config in the direct form (loadable by beam_config_from_mapping)."""
+    data = to_mapping(config)
+    data["segments"] = [
+        {"length_m": s["length_m"], **{k: v for k, v in s["section"].items() if v is not None}}
+        for s in data["segments"]
+    ]
+    return data
 
 
 def load_beam_config(path: str | Path) -> BeamConfig:

@@ -1,0 +1,180 @@
+"""The configuration of a whole test: wing, aircraft, aerodynamics, flight, gust, platform, balance,
+model and loop, one typed section each (schema in ``docs/run_config.md``).
+
+``wing`` is either a path to a wing config (relative to the run config's directory, or a file
+shipped in ``sim_core/data``) or an inline wing mapping; everything else is inline. The shipped
+default, ``sim_core/data/default_run.yaml``, is the thesis wing on the thesis aircraft at 20 m/s
+in a 1-cosine gust on the default simulated platform.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from sim_core.aircraft import AircraftConfig, helmbold_lift_slope
+from sim_core.errors import ConfigError
+from sim_core.gusts import GustConfig
+from sim_core.platform import PlatformConfig
+from sim_core.schema import Validated, from_mapping, load_yaml, param, to_mapping
+from sim_core.structure.beam_config import (
+    BeamConfig,
+    beam_config_from_mapping,
+    beam_config_to_mapping,
+    load_beam_config,
+)
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+DEFAULT_RUN_CONFIG = DATA_DIR / "default_run.yaml"
+
+
+@dataclass(frozen=True)
+class AeroConfig(Validated):
+    """Unsteady strip theory on the wing (Theodorsen via Jones' Wagner and Kuessner states)."""
+
+    density_kg_m3: float = param(1.225, description="air density", unit="kg/m^3", gt=0)
+    lift_slope: Literal["two_pi", "finite_span"] = param(
+        "finite_span",
+        description="circulatory lift slope: 2 pi (thin aerofoil) or the Helmbold finite-span "
+        "value of aspect_ratio",
+    )
+    aspect_ratio: float = param(7.5, description="wing aspect ratio (Table 3.7)", gt=0)
+    n_strips: int = param(15, description="aerodynamic strips along the half span", ge=1, le=200)
+
+    def lift_slope_per_rad(self) -> float:
+        if self.lift_slope == "two_pi":
+            return 2 * math.pi
+        return helmbold_lift_slope(self.aspect_ratio)
+
+
+@dataclass(frozen=True)
+class StructureConfig(Validated):
+    n_modes: int = param(5, description="clamped-wing modes retained", ge=1, le=40)
+    damping_ratio: float = param(0.02, description="modal damping ratio of the wing", ge=0, lt=1)
+
+
+@dataclass(frozen=True)
+class FlightConfig(Validated):
+    speed_m_s: float = param(
+        20.0,
+        description="airspeed of trimmed level flight (Open Jet Facility 15-25 m/s)",
+        unit="m/s",
+        gt=0,
+    )
+
+
+@dataclass(frozen=True)
+class BalanceConfig(Validated):
+    """The simulated balance: bias, seeded white noise and a first-order low-pass per component."""
+
+    force_noise_std_n: float = param(0.0, description="force noise (std)", unit="N", ge=0)
+    moment_noise_std_nm: float = param(0.0, description="moment noise (std)", unit="N m", ge=0)
+    force_bias_n: float = param(0.0, description="bias added to every force", unit="N")
+    moment_bias_nm: float = param(0.0, description="bias added to every moment", unit="N m")
+    cutoff_hz: float = param(0.0, description="low-pass cut-off (0: no filter)", unit="Hz", ge=0)
+    seed: int = param(1, description="seed of the noise generator", ge=0)
+
+
+@dataclass(frozen=True)
+class ModelOptions(Validated):
+    inertia_compensation: bool = param(
+        True,
+        description="subtract the wing's rigid-body inertia from the measured wrench using the "
+        "measured platform acceleration and carry that mass in the numerical substructure",
+    )
+
+
+@dataclass(frozen=True)
+class LoopConfig(Validated):
+    period_s: float = param(0.001, description="control loop period", unit="s", gt=0, le=0.1)
+    duration_s: float = param(2.0, description="run duration", unit="s", gt=0)
+
+
+@dataclass(frozen=True)
+class RunConfig(Validated):
+    """A whole test. ``wing`` is resolved to a :class:`BeamConfig` on load."""
+
+    wing: BeamConfig = param(description="the test wing (equivalent beam)")
+    aircraft: AircraftConfig = param(description="the rest of the aircraft")
+    gust: GustConfig = param(description="the gust")
+    aero: AeroConfig = param(AeroConfig(), description="aerodynamics")
+    structure: StructureConfig = param(StructureConfig(), description="modal truncation")
+    flight: FlightConfig = param(FlightConfig(), description="flight condition")
+    platform: PlatformConfig = param(PlatformConfig(), description="the motion platform")
+    balance: BalanceConfig = param(BalanceConfig(), description="the simulated balance")
+    model: ModelOptions = param(ModelOptions(), description="numerical substructure options")
+    loop: LoopConfig = param(LoopConfig(), description="loop period and duration")
+
+    def validate(self) -> None:
+        if abs(self.platform.period_s - self.loop.period_s) > 1e-12:
+            raise ConfigError(
+                f"platform.period_s = {self.platform.period_s!r}: expected the loop period "
+                f"loop.period_s = {self.loop.period_s!r} s"
+            )
+
+    @property
+    def n_steps(self) -> int:
+        return round(self.loop.duration_s / self.loop.period_s)
+
+
+def _resolve_wing(value: Any, base: Path | None) -> BeamConfig:
+    if isinstance(value, Mapping):
+        try:
+            return beam_config_from_mapping(value)
+        except ConfigError as exc:
+            raise ConfigError(f"wing.{exc}") from None
+    if not isinstance(value, str):
+        raise ConfigError(f"wing = {value!r}: expected a path to a wing config or a mapping")
+    candidates = [Path(value)] if Path(value).is_absolute() else []
+    if base is not None:
+        candidates.append(base / value)
+    candidates.append(DATA_DIR / value)
+    for path in candidates:
+        if path.is_file():
+            return load_beam_config(path)
+    raise ConfigError(
+        f"wing = {value!r}: no such file (looked in {', '.join(map(str, candidates))})"
+    )
+
+
+def run_config_from_mapping(data: Any, base: Path | None = None) -> RunConfig:
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"run config = {data!r}: expected a mapping")
+    data = dict(data)
+    if "wing" not in data:
+        raise ConfigError("wing: missing; expected a path to a wing config or a wing mapping")
+    data["wing"] = _resolve_wing(data["wing"], base)
+    return from_mapping(RunConfig, data)
+
+
+def load_run_config(path: str | Path | None = None) -> RunConfig:
+    """Read and validate a run config (default: the shipped thesis case)."""
+    path = Path(path) if path is not None else DEFAULT_RUN_CONFIG
+    data = load_yaml(path)
+    try:
+        return run_config_from_mapping(data, path.parent)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def run_config_text(config: RunConfig) -> str:
+    """The complete, resolved config as YAML (stored in bags and model artifacts)."""
+    data = to_mapping(config)
+    data["wing"] = beam_config_to_mapping(config.wing)
+    return yaml.safe_dump(data, sort_keys=False)
+
+
+def with_changes(config: RunConfig, **sections: Mapping[str, Any]) -> RunConfig:
+    """A copy with some fields of some sections replaced, validated again, e.g.
+    ``with_changes(c, flight={"speed_m_s": 22.0})``."""
+    replaced = {}
+    for name, changes in sections.items():
+        current = getattr(config, name)
+        replaced[name] = from_mapping(type(current), {**to_mapping(current), **changes}, name)
+    return dataclasses.replace(config, **replaced)

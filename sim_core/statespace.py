@@ -1,0 +1,299 @@
+r"""Named linear state-space models, zero-order-hold discretisation and an allocation-free step.
+
+A :class:`StateSpace` holds :math:`\dot x = A x + B u,\ y = C x + D u` (continuous, ``period_s``
+None) or :math:`x_{k+1} = A x_k + B u_k,\ y_k = C x_k + D u_k` (discrete, period T), with a name for
+every input, output and state and free-form metadata. :func:`discretize` is exact for inputs held
+constant over each period (ZOH, via the matrix exponential of the augmented matrix
+:math:`\begin{bmatrix} A & B \\ 0 & 0 \end{bmatrix} T`). :class:`DiscreteStepper` is the
+per-tick kernel used both by real-time nodes and by offline simulation: its ``step`` writes into
+preallocated arrays and allocates nothing.
+
+Model artifacts are saved as a NumPy ``.npz`` archive without pickles
+(see ``docs/model_artifact.md``):
+arrays ``a``, ``b``, ``c``, ``d`` and ``meta``, a JSON string with the names, period, kind, the
+source config and the software version.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike, NDArray
+
+from sim_core.errors import DataError, ModelError
+
+FloatArray = NDArray[np.float64]
+ARTIFACT_FORMAT = "hybrid-tunnel-statespace"
+ARTIFACT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """A named linear time-invariant model (continuous if ``period_s`` is None)."""
+
+    a: FloatArray
+    b: FloatArray
+    c: FloatArray
+    d: FloatArray
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    state_names: tuple[str, ...]
+    period_s: float | None = None
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n, m, p = len(self.state_names), len(self.input_names), len(self.output_names)
+        for name, matrix, shape in (
+            ("A", self.a, (n, n)),
+            ("B", self.b, (n, m)),
+            ("C", self.c, (p, n)),
+            ("D", self.d, (p, m)),
+        ):
+            if np.shape(matrix) != shape:
+                raise ModelError(
+                    f"state space {name} has shape {np.shape(matrix)}; expected {shape} "
+                    f"for {n} states, {m} inputs, {p} outputs"
+                )
+        for label, names in (
+            ("input", self.input_names),
+            ("output", self.output_names),
+            ("state", self.state_names),
+        ):
+            if len(set(names)) != len(names):
+                raise ModelError(f"duplicate {label} names in {names}")
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state_names)
+
+    def input_index(self, names: Sequence[str]) -> list[int]:
+        return [_index(self.input_names, n, "input") for n in names]
+
+    def output_index(self, names: Sequence[str]) -> list[int]:
+        return [_index(self.output_names, n, "output") for n in names]
+
+    def select(
+        self, inputs: Sequence[str] | None = None, outputs: Sequence[str] | None = None
+    ) -> StateSpace:
+        """The same model restricted to some inputs and outputs (others dropped)."""
+        i = self.input_index(inputs) if inputs is not None else list(range(len(self.input_names)))
+        o = (
+            self.output_index(outputs)
+            if outputs is not None
+            else list(range(len(self.output_names)))
+        )
+        return StateSpace(
+            self.a,
+            self.b[:, i],
+            self.c[o, :],
+            self.d[np.ix_(o, i)],
+            tuple(self.input_names[k] for k in i),
+            tuple(self.output_names[k] for k in o),
+            self.state_names,
+            self.period_s,
+            self.metadata,
+        )
+
+    def eigenvalues(self) -> NDArray[np.complex128]:
+        return np.asarray(np.linalg.eigvals(self.a), dtype=complex)
+
+
+def _index(names: Sequence[str], name: str, label: str) -> int:
+    try:
+        return list(names).index(name)
+    except ValueError:
+        raise ModelError(f"no {label} named {name!r}; have {', '.join(names)}") from None
+
+
+def discretize(model: StateSpace, period_s: float) -> StateSpace:
+    """Zero-order-hold discretisation at ``period_s`` (exact for piecewise-constant inputs)."""
+    if model.period_s is not None:
+        raise ModelError(f"model is already discrete (period {model.period_s} s)")
+    if not (np.isfinite(period_s) and period_s > 0):
+        raise ModelError(f"period_s = {period_s!r}: expected a finite number > 0 (s)")
+    n, m = model.b.shape
+    block = np.zeros((n + m, n + m))
+    block[:n, :n] = model.a * period_s
+    block[:n, n:] = model.b * period_s
+    expm = scipy.linalg.expm(block)
+    return StateSpace(
+        expm[:n, :n],
+        expm[:n, n:],
+        model.c.copy(),
+        model.d.copy(),
+        model.input_names,
+        model.output_names,
+        model.state_names,
+        float(period_s),
+        dict(model.metadata),
+    )
+
+
+class DiscreteStepper:
+    """Per-tick kernel of a discrete model: ``y = C x + D u`` then ``x <- A x + B u``.
+
+    ``step(u)`` writes the output into :attr:`output` and advances :attr:`state`; both arrays are
+    preallocated and reused, so the call allocates nothing. It returns False (and leaves the state
+    unchanged) if the new state is not finite, the status a node acts on.
+    """
+
+    def __init__(self, model: StateSpace) -> None:
+        if model.period_s is None:
+            raise ModelError("DiscreteStepper needs a discrete model: discretize() it first")
+        self.model = model
+        self._a = np.ascontiguousarray(model.a)
+        self._b = np.ascontiguousarray(model.b)
+        self._c = np.ascontiguousarray(model.c)
+        self._d = np.ascontiguousarray(model.d)
+        self.state = np.zeros(model.n_states)
+        self.output = np.zeros(len(model.output_names))
+        self._next = np.zeros(model.n_states)
+        self._work_x = np.zeros(model.n_states)
+        self._work_y = np.zeros(len(model.output_names))
+
+    def reset(self, state: ArrayLike | None = None) -> None:
+        self.state[:] = 0.0 if state is None else np.asarray(state, dtype=float)
+
+    def step(self, u: FloatArray) -> bool:
+        np.dot(self._c, self.state, out=self.output)
+        np.dot(self._d, u, out=self._work_y)
+        self.output += self._work_y
+        np.dot(self._a, self.state, out=self._next)
+        np.dot(self._b, u, out=self._work_x)
+        self._next += self._work_x
+        if not np.isfinite(self._next).all():
+            return False
+        self.state, self._next = self._next, self.state
+        return True
+
+
+def simulate(model: StateSpace, inputs: ArrayLike, state0: ArrayLike | None = None) -> FloatArray:
+    """Outputs (n_steps, n_outputs) of a discrete model driven by ``inputs`` (n_steps, n_inputs),
+    by the same :class:`DiscreteStepper` the real-time nodes use."""
+    u = np.asarray(inputs, dtype=float)
+    if u.ndim != 2 or u.shape[1] != len(model.input_names):
+        raise ModelError(
+            f"inputs have shape {u.shape}; expected (n_steps, {len(model.input_names)})"
+        )
+    stepper = DiscreteStepper(model)
+    stepper.reset(state0)
+    out = np.empty((u.shape[0], len(model.output_names)))
+    for k in range(u.shape[0]):
+        if not stepper.step(u[k]):
+            raise ModelError(f"state became non-finite at step {k}: the model diverged")
+        out[k] = stepper.output
+    return out
+
+
+def save_model(model: StateSpace, path: str | Path, *, kind: str, version: str) -> Path:
+    """Write a model artifact (``.npz``, no pickles) with its names and metadata."""
+    path = Path(path)
+    meta = {
+        "format": ARTIFACT_FORMAT,
+        "format_version": ARTIFACT_VERSION,
+        "kind": kind,
+        "software_version": version,
+        "period_s": model.period_s,
+        "input_names": list(model.input_names),
+        "output_names": list(model.output_names),
+        "state_names": list(model.state_names),
+        "metadata": dict(model.metadata),
+    }
+    with path.open("wb") as handle:
+        np.savez(
+            handle, a=model.a, b=model.b, c=model.c, d=model.d, meta=np.array(json.dumps(meta))
+        )
+    return path
+
+
+def load_model(
+    path: str | Path, *, kind: str | None = None, period_s: float | None = None
+) -> StateSpace:
+    """Read a model artifact, checking format, version, shapes and optionally kind and period."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            arrays = {k: archive[k] for k in ("a", "b", "c", "d", "meta")}
+    except FileNotFoundError:
+        raise DataError(f"{path}: no such model artifact") from None
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        raise DataError(f"{path}: not a readable model artifact ({exc})") from None
+    try:
+        meta = json.loads(str(arrays["meta"]))
+    except json.JSONDecodeError:
+        raise DataError(f"{path}: corrupt metadata") from None
+    if meta.get("format") != ARTIFACT_FORMAT:
+        raise DataError(f"{path}: format {meta.get('format')!r}; expected {ARTIFACT_FORMAT!r}")
+    if meta.get("format_version") != ARTIFACT_VERSION:
+        raise DataError(
+            f"{path}: format version {meta.get('format_version')!r}; this software reads "
+            f"version {ARTIFACT_VERSION}"
+        )
+    if kind is not None and meta.get("kind") != kind:
+        raise DataError(f"{path}: model kind {meta.get('kind')!r}; expected {kind!r}")
+    if period_s is not None and (
+        meta.get("period_s") is None or abs(meta["period_s"] - period_s) > 1e-12 * period_s
+    ):
+        raise DataError(f"{path}: period {meta.get('period_s')!r} s; expected {period_s} s")
+    try:
+        return StateSpace(
+            arrays["a"].astype(float),
+            arrays["b"].astype(float),
+            arrays["c"].astype(float),
+            arrays["d"].astype(float),
+            tuple(meta["input_names"]),
+            tuple(meta["output_names"]),
+            tuple(meta["state_names"]),
+            meta["period_s"],
+            {**meta["metadata"], "software_version": meta.get("software_version")},
+        )
+    except ModelError as exc:
+        raise DataError(f"{path}: {exc}") from None
+
+
+def connect(
+    systems: Sequence[StateSpace],
+    connections: Sequence[tuple[str, str]],
+    inputs: Sequence[str],
+    outputs: Sequence[str],
+) -> StateSpace:
+    r"""Interconnect continuous models by signal names, solving algebraic loops.
+
+    ``connections`` are (input, output) pairs: that input of one system is driven by that output
+    of another; names are ``"index.name"`` (index into ``systems``). ``inputs`` and ``outputs``
+    name the external signals the same way. With all inputs U = P Y + Q u and outputs
+    Y = C X + D U, the loop is closed as :math:`Y = (I - D P)^{-1} (C X + D Q u)`, then
+    :math:`\dot X = A X + B (P Y + Q u)`.
+    """
+    if any(s.period_s is not None for s in systems):
+        raise ModelError("connect() works on continuous models")
+    in_names = [f"{i}.{n}" for i, s in enumerate(systems) for n in s.input_names]
+    out_names = [f"{i}.{n}" for i, s in enumerate(systems) for n in s.output_names]
+    states = [f"{i}.{n}" for i, s in enumerate(systems) for n in s.state_names]
+    a = scipy.linalg.block_diag(*[s.a for s in systems])
+    b = scipy.linalg.block_diag(*[s.b for s in systems])
+    c = scipy.linalg.block_diag(*[s.c for s in systems])
+    d = scipy.linalg.block_diag(*[s.d for s in systems])
+    p = np.zeros((len(in_names), len(out_names)))
+    q = np.zeros((len(in_names), len(inputs)))
+    for target, source in connections:
+        p[_index(in_names, target, "input"), _index(out_names, source, "output")] = 1.0
+    for j, name in enumerate(inputs):
+        q[_index(in_names, name, "input"), j] = 1.0
+    loop = np.eye(len(out_names)) - d @ p
+    try:
+        solve = np.linalg.inv(loop)
+    except np.linalg.LinAlgError:
+        raise ModelError("connect(): the algebraic loop is singular") from None
+    cy, dy = solve @ c, solve @ d @ q
+    a_cl = a + b @ p @ cy
+    b_cl = b @ (p @ dy + q)
+    rows = [_index(out_names, name, "output") for name in outputs]
+    return StateSpace(a_cl, b_cl, cy[rows], dy[rows], tuple(inputs), tuple(outputs), tuple(states))
