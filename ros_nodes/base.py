@@ -1,0 +1,184 @@
+"""What every node of the runtime shares: run config from parameters, clock mode, diagnostics,
+and the ``main()`` wrapper (init / spin / destroy / shutdown).
+
+Clock modes (DESIGN.md section 3): ``realtime`` (the platform ticks on a wall timer at the loop
+rate, everything else is data-driven) and ``lockstep`` (every node runs with ``use_sim_time`` on
+the ``/clock`` of :mod:`ros_nodes.lockstep` and is purely data-driven). Nodes stamp their outputs
+with the stamp of the input they answer, so a step's messages all carry ``t_k``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.node import Node
+
+from msgs_py import convert, qos, topics
+from ros_nodes import params
+from sim_core.errors import HybridTunnelError
+from sim_core.run_config import RunConfig, load_run_config
+
+CLOCK_MODES = ("realtime", "lockstep")
+DIAGNOSTICS_PERIOD_S = 0.5
+
+
+def steady_clock() -> Clock:
+    """A monotonic clock for watchdog and diagnostics timers (independent of sim time)."""
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def now_ns(node: Node) -> int:
+    """The node's time in ns (sim time in lockstep, system time in realtime)."""
+    return int(node.get_clock().now().nanoseconds)
+
+
+def declare_clock_mode(node: Node) -> str:
+    """The ``clock_mode`` parameter: realtime or lockstep."""
+    return params.declare(
+        node,
+        "clock_mode",
+        "realtime",
+        description="realtime: platform on a wall timer; lockstep: data-driven on /clock",
+        choices=CLOCK_MODES,
+    )
+
+
+def declare_run_config(node: Node, sections: Sequence[str]) -> RunConfig:
+    """Load the run config of parameter ``config_file`` and expose ``sections`` as parameters.
+
+    ``config_file`` empty means the shipped default run. Each named section of
+    :class:`~sim_core.run_config.RunConfig` (``platform``, ``gust``, ...) is declared field by
+    field (:func:`ros_nodes.params.declare_config`) with the file's values as defaults, and read
+    back, so parameters override the file.
+    """
+    path = params.declare(
+        node,
+        "config_file",
+        "",
+        description="run config YAML (docs/run_config.md); empty: the shipped default run",
+    )
+    config = load_run_config(path or None)
+    changes: dict[str, Any] = {}
+    for section in sections:
+        current = getattr(config, section)
+        params.declare_config(node, section, current)
+        changes[section] = params.read_config(node, section, current)
+    return dataclasses.replace(config, **changes) if changes else config
+
+
+class Diagnostics:
+    """One ``DiagnosticStatus`` per node on ``/diagnostics``: periodic (steady timer) and at once
+    when the level or message changes (at most every ``min_interval_s``)."""
+
+    def __init__(
+        self,
+        node: Node,
+        name: str,
+        *,
+        period_s: float = DIAGNOSTICS_PERIOD_S,
+        min_interval_s: float = 0.02,
+    ) -> None:
+        self._node = node
+        self._name = name
+        self._publisher = node.create_publisher(
+            convert.DiagnosticArray, topics.DIAGNOSTICS, qos.to_rclpy(qos.DIAGNOSTICS)
+        )
+        self._clock = steady_clock()
+        self._timer = node.create_timer(period_s, self.publish, clock=self._clock)
+        self._min_interval_ns = int(min_interval_s * 1e9)
+        self._last_publish_ns = -(2**62)
+        self._level = convert.DiagnosticLevel.OK
+        self._message = "starting"
+        self._values: dict[str, object] = {}
+        self._pending = False
+
+    @property
+    def level(self) -> convert.DiagnosticLevel:
+        return self._level
+
+    def update(
+        self,
+        level: convert.DiagnosticLevel,
+        message: str,
+        values: Mapping[str, object] | None = None,
+        *,
+        now: bool = False,
+    ) -> None:
+        """Set the status; publish at once if it changed (throttled) or ``now``."""
+        changed = level != self._level or message != self._message
+        self._level = convert.DiagnosticLevel(level)
+        self._message = message
+        if values is not None:
+            self._values.update(values)
+        if changed or now:
+            self._pending = True
+            elapsed = self._clock.now().nanoseconds - self._last_publish_ns
+            if now or elapsed >= self._min_interval_ns:
+                self.publish()
+
+    def set_values(self, values: Mapping[str, object]) -> None:
+        """Update key/values without publishing (they go out with the next status)."""
+        self._values.update(values)
+
+    def publish(self) -> None:
+        status = convert.diagnostic_status(
+            self._level, self._name, self._message, self._values, hardware_id=self._name
+        )
+        stamp = max(now_ns(self._node), 0)
+        self._publisher.publish(convert.diagnostic_array([status], stamp))
+        self._last_publish_ns = self._clock.now().nanoseconds
+        self._pending = False
+
+
+def configure_failed(node: Node, what: str, exc: BaseException) -> TransitionCallbackReturn:
+    """Log why a lifecycle transition failed (rclpy would not) and return FAILURE."""
+    node.get_logger().error(f"{what} failed: {exc}")
+    return TransitionCallbackReturn.FAILURE
+
+
+class ConfigureError(HybridTunnelError):
+    """A managed node could not be configured at start-up."""
+
+    exit_code = 2
+
+
+def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """Init rclpy, build the node, (configure it if managed), spin, then destroy and shut down.
+
+    SIGINT and SIGTERM (rclpy's handlers) end the spin with ``ExternalShutdownException``, Ctrl-C
+    in a terminal with ``KeyboardInterrupt``: both are a clean exit 0. A node may define
+    ``close()`` (e.g. the recorder finalising its bag), called before the node is destroyed. A
+    project error while building the node prints one line and exits with its exit code.
+    """
+    rclpy.init(args=list(args) if args is not None else sys.argv)
+    node: Node | None = None
+    exit_code = 0
+    try:
+        node = factory()
+        if isinstance(node, LifecycleNode):
+            result = node.trigger_configure()
+            if result != TransitionCallbackReturn.SUCCESS:
+                raise ConfigureError(f"{node.get_name()}: configure failed (see the log)")
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except HybridTunnelError as exc:
+        print(f"{getattr(node, 'get_name', lambda: 'node')()}: error: {exc}", file=sys.stderr)
+        exit_code = exc.exit_code
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return exit_code

@@ -1,0 +1,122 @@
+"""Load source node (managed): the simulated tunnel and balance.
+
+On each measured platform state (``/platform/measured``, stamp ``t_k``) it steps
+:class:`sim_core.loop.LoadSourceKernel` (the platform-mounted wing in the gust, balance bias, noise
+and low-pass) and publishes the balance wrench on ``/balance/wrench`` stamped ``t_k``. Run time
+``t`` is counted from the first measured state after activation (in lockstep that is ``t_0 = 0``),
+so the gust starts with the run. Exactly one wrench answers each measured state, whatever the
+kernel status (a non-finite input repeats the last wrench and is reported on diagnostics).
+
+A real balance driver replaces this node by publishing ``/balance/wrench`` in the balance frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from trajectory_msgs.msg import JointTrajectory
+
+from msgs_py import convert, qos, topics
+from ros_nodes import base, names
+from sim_core.errors import HybridTunnelError
+from sim_core.loop import KernelStatus, LoadSourceKernel
+
+SECTIONS = ("flight", "gust", "aero", "structure", "balance", "loop")
+"""Run-config sections exposed as parameters (wing and aircraft come from the config file)."""
+
+
+class LoadSource(LifecycleNode):
+    """Simulated tunnel: platform-mounted wing plus gust plus balance."""
+
+    def __init__(self, *, node_name: str = names.LOAD_SOURCE, **kwargs: object) -> None:
+        super().__init__(node_name, **kwargs)
+        self._kernel: LoadSourceKernel | None = None
+        self._active = False
+        self._motion = np.zeros((3, 2))
+        self._origin_ns: int | None = None
+        self._steps = 0
+        self._bad_inputs = 0
+        self._status_counts = {status.name: 0 for status in KernelStatus}
+        self._wrench_msg = WrenchStamped()
+        self.diagnostics = base.Diagnostics(self, names.LOAD_SOURCE)
+        self.diagnostics.update(
+            convert.DiagnosticLevel.OK, "unconfigured", {"lifecycle": "unconfigured"}
+        )
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self.clock_mode = base.declare_clock_mode(self)
+            config = base.declare_run_config(self, SECTIONS)
+            self._kernel = LoadSourceKernel(config)
+        except HybridTunnelError as exc:
+            return base.configure_failed(self, "configure", exc)
+        control = qos.to_rclpy(qos.CONTROL)
+        self._publisher = self.create_publisher(WrenchStamped, topics.BALANCE_WRENCH, control)
+        self.create_subscription(
+            JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control
+        )
+        self._report("inactive", convert.DiagnosticLevel.OK)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        assert self._kernel is not None
+        self._kernel.reset()
+        self._origin_ns = None
+        self._active = True
+        self._report("active", convert.DiagnosticLevel.OK)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        self._report("inactive", self.diagnostics.level)
+        return TransitionCallbackReturn.SUCCESS
+
+    def _report(self, message: str, level: convert.DiagnosticLevel) -> None:
+        lifecycle = "active" if self._active else ("inactive" if self._kernel else "unconfigured")
+        values: dict[str, object] = {
+            "lifecycle": lifecycle,
+            "steps": self._steps,
+            "bad_inputs": self._bad_inputs,
+        }
+        values.update({f"status_{k.lower()}": v for k, v in self._status_counts.items()})
+        self.diagnostics.update(level, message, values, now=True)
+
+    def _on_measured(self, msg: JointTrajectory) -> None:
+        if not self._active or self._kernel is None:
+            return
+        stamp_ns = convert.header_stamp_ns(msg)
+        try:
+            convert.joint_trajectory_from_msg(msg, out=self._motion)
+        except HybridTunnelError as exc:
+            self._bad_inputs += 1
+            self._motion[:] = np.nan  # the kernel reports NONFINITE_INPUT and repeats its output
+            self.get_logger().error(f"measured state refused: {exc}", throttle_duration_sec=1.0)
+        if self._origin_ns is None:
+            self._origin_ns = stamp_ns
+        t_s = (stamp_ns - self._origin_ns) * 1e-9
+        wrench, status = self._kernel.step(t_s, self._motion[0], self._motion[1], self._motion[2])
+        convert.wrench_to_msg(wrench, stamp_ns, out=self._wrench_msg)
+        self._publisher.publish(self._wrench_msg)
+        self._steps += 1
+        self._status_counts[status.name] += 1
+        if status != KernelStatus.OK:
+            level = (
+                convert.DiagnosticLevel.ERROR
+                if status == KernelStatus.DIVERGED
+                else convert.DiagnosticLevel.WARN
+            )
+            self.get_logger().warning(
+                f"load source kernel: {status.name} at t = {t_s:.4f} s", throttle_duration_sec=1.0
+            )
+            self._report(f"kernel {status.name} at t = {t_s:.4f} s", level)
+        elif self._steps % 500 == 0:
+            self.diagnostics.set_values({"steps": self._steps})
+
+
+def main(args: list[str] | None = None) -> int:
+    return base.main(LoadSource, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

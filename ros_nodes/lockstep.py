@@ -1,0 +1,176 @@
+"""Lockstep clock node: deterministic simulated time on ``/clock``.
+
+When the supervisor state becomes ``running`` it publishes ``t_0 = 0``. It publishes
+``t_{k+1} = (k + 1) T`` only after it has received ``/platform/setpoint`` stamped ``t_k``: the
+whole step-k data flow (measured state -> wrench -> target -> setpoint) is complete before the
+next step, and every other node, on ``use_sim_time``, is purely data-driven. So two runs of the
+same config publish the same messages in the same order, whatever the machine load.
+
+After ``duration_s`` of sim time (``n = round(duration_s / T)`` steps, ``t_0 .. t_{n-1}``) it stops
+and reports ``finished`` on diagnostics; ``duration_s = 0`` runs until the supervisor is ``done``.
+
+Bounded wait: if step k does not complete within ``step_timeout_s`` of wall time, the node reports
+ERROR on diagnostics naming the stage that is missing (the last stamp seen on each topic of the
+loop), which makes the supervisor fault. ``/clock`` is best effort, so the current time is
+published again every ``resend_period_s`` while a step waits (re-publishing is idempotent).
+"""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+from msgs_py import convert, qos, topics
+from ros_nodes import base, names, params
+
+_STAGES = (
+    (topics.PLATFORM_MEASURED, "motion platform"),
+    (topics.BALANCE_WRENCH, "load source"),
+    (topics.MODEL_TARGET, "model or profile player"),
+    (topics.PLATFORM_SETPOINT, "setpoint publisher"),
+)
+
+
+class LockstepClock(Node):
+    """Advances /clock one loop period per completed data flow."""
+
+    def __init__(self, *, node_name: str = names.LOCKSTEP, **kwargs: object) -> None:
+        super().__init__(node_name, **kwargs)
+        config = base.declare_run_config(self, ("loop",))
+        self.period_ns = round(config.loop.period_s * 1e9)
+        duration_s = params.declare(
+            self,
+            "duration_s",
+            float(config.loop.duration_s),
+            description="sim time to run (0: until the supervisor is done)",
+            unit="s",
+            ge=0.0,
+        )
+        self.n_steps = round(duration_s * 1e9 / self.period_ns) if duration_s > 0 else 0
+        self.step_timeout_s = params.declare(
+            self,
+            "step_timeout_s",
+            10.0,
+            description="wall time a step may take before the run is declared stalled",
+            unit="s",
+            gt=0.0,
+        )
+        resend_s = params.declare(
+            self,
+            "resend_period_s",
+            0.1,
+            description="wall period of re-publishing /clock while a step waits",
+            unit="s",
+            gt=0.0,
+        )
+        self._clock_pub = self.create_publisher(Clock, topics.CLOCK_TOPIC, qos.to_rclpy(qos.CLOCK))
+        self._clock_msg = Clock()
+        self._k = -1
+        self._finished = False
+        self._stalled = False
+        self._steady = base.steady_clock()
+        self._last_progress_ns = self._steady.now().nanoseconds
+        self._last_resend_ns = self._last_progress_ns
+        self._last_stamp = {topic: -1 for topic, _ in _STAGES}
+        control = qos.to_rclpy(qos.CONTROL)
+        self.create_subscription(
+            String, topics.SUPERVISOR_STATE, self._on_state, qos.to_rclpy(qos.LATCHED)
+        )
+        for topic, _ in _STAGES:
+            msg_type = WrenchStamped if topic == topics.BALANCE_WRENCH else JointTrajectory
+            self.create_subscription(
+                msg_type, topic, lambda msg, topic=topic: self._on_stage(topic, msg), control
+            )
+        self.create_timer(resend_s / 2, self._watchdog, clock=self._steady)
+        self.diagnostics = base.Diagnostics(self, names.LOCKSTEP)
+        self.diagnostics.update(
+            convert.DiagnosticLevel.OK,
+            "waiting for running",
+            {"lifecycle": "configured", "step": 0, "n_steps": self.n_steps, "finished": False},
+        )
+
+    @property
+    def time_ns(self) -> int:
+        return self._k * self.period_ns
+
+    def _publish_clock(self) -> None:
+        convert.clock_to_msg(self.time_ns, out=self._clock_msg)
+        self._clock_pub.publish(self._clock_msg)
+        self._last_resend_ns = self._steady.now().nanoseconds
+
+    def _advance(self) -> None:
+        self._k += 1
+        self._last_progress_ns = self._steady.now().nanoseconds
+        self._publish_clock()
+        if self._k % 1000 == 0:
+            self.diagnostics.set_values({"step": self._k})
+
+    def _finish(self, why: str) -> None:
+        self._finished = True
+        self.diagnostics.update(
+            convert.DiagnosticLevel.OK,
+            f"finished: {why}",
+            {"step": self._k, "finished": True, "time_s": self.time_ns * 1e-9},
+            now=True,
+        )
+        self.get_logger().info(f"lockstep finished at step {self._k}: {why}")
+
+    def _on_state(self, msg: String) -> None:
+        if msg.data == names.RUNNING and self._k < 0:
+            self.diagnostics.update(convert.DiagnosticLevel.OK, "running", {"step": 0})
+            self._advance()
+        elif msg.data == names.DONE and self._k >= 0 and not self._finished:
+            self._finish("supervisor done")
+
+    def _on_stage(self, topic: str, msg: object) -> None:
+        stamp_ns = convert.header_stamp_ns(msg)
+        self._last_stamp[topic] = stamp_ns
+        if topic != topics.PLATFORM_SETPOINT or self._finished or self._k < 0:
+            return
+        if stamp_ns != self.time_ns:
+            return
+        if self._stalled:
+            self._stalled = False
+            self.diagnostics.update(convert.DiagnosticLevel.OK, "running", {"step": self._k})
+        if self.n_steps and self._k + 1 >= self.n_steps:
+            self._finish(f"{self.n_steps} steps")
+            return
+        self._advance()
+
+    def _watchdog(self) -> None:
+        if self._k < 0 or self._finished:
+            return
+        now = self._steady.now().nanoseconds
+        waited_s = (now - self._last_progress_ns) * 1e-9
+        if waited_s >= self.step_timeout_s and not self._stalled:
+            self._stalled = True
+            missing = next(
+                (
+                    f"{topic} ({who})"
+                    for topic, who in _STAGES
+                    if self._last_stamp[topic] != self.time_ns
+                ),
+                "nothing",
+            )
+            seen = ", ".join(
+                f"{topic}={self._last_stamp[topic] * 1e-9:.6f}s" for topic, _ in _STAGES
+            )
+            message = (
+                f"lockstep stalled at step {self._k} (t = {self.time_ns * 1e-9:.6f} s) for "
+                f"{waited_s:.1f} s: waiting for {missing}; last stamps: {seen}"
+            )
+            self.get_logger().error(message)
+            self.diagnostics.update(convert.DiagnosticLevel.ERROR, message, now=True)
+        if (now - self._last_resend_ns) * 1e-9 >= self.get_parameter("resend_period_s").value:
+            self._publish_clock()
+
+
+def main(args: list[str] | None = None) -> int:
+    return base.main(LockstepClock, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

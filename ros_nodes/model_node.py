@@ -1,0 +1,133 @@
+"""Aeroelastic model node: the numerical substructure (rest of the free-flying aircraft).
+
+On each balance wrench (``/balance/wrench``, stamp ``t_k``) it steps
+:class:`sim_core.loop.ModelKernel` with the wrench and the measured platform acceleration of the
+same stamp (``/platform/measured``), and publishes the heave/pitch target (positions, velocities,
+accelerations) on ``/model/target`` stamped ``t_k``. The model is built from the run config, or
+loaded from a saved artifact (parameter ``model_artifact``).
+
+In lockstep the measured state of stamp ``t_k`` is required: a wrench that arrives before it waits
+for it (topics are not ordered against each other). In realtime the newest measured state is used
+if that of ``t_k`` has not arrived. One target answers each wrench, whatever the kernel status.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from trajectory_msgs.msg import JointTrajectory
+
+from msgs_py import convert, qos, topics
+from ros_nodes import base, names, params
+from sim_core.errors import HybridTunnelError
+from sim_core.loop import KernelStatus, ModelKernel
+
+SECTIONS = ("flight", "gust", "aero", "structure", "model", "loop")
+_MAX_PENDING = 64
+
+
+class AeroelasticModel(Node):
+    """Balance wrench in, free-flight heave/pitch target out."""
+
+    def __init__(self, *, node_name: str = names.MODEL, **kwargs: object) -> None:
+        super().__init__(node_name, **kwargs)
+        self.clock_mode = base.declare_clock_mode(self)
+        artifact = params.declare(
+            self,
+            "model_artifact",
+            "",
+            description="saved numerical-substructure model artifact; empty: build from config",
+        )
+        config = base.declare_run_config(self, SECTIONS)
+        self._kernel = ModelKernel(config, artifact or None)
+        self._exact = self.clock_mode == "lockstep"
+        self._measured_acc: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._latest_acc = np.zeros(2)
+        self._pending: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._motion = np.zeros((3, 2))
+        self._wrench = np.zeros(6)
+        self._origin_ns: int | None = None
+        self._steps = 0
+        self._bad_inputs = 0
+        self._status_counts = {status.name: 0 for status in KernelStatus}
+        self._target_msg = JointTrajectory()
+        control = qos.to_rclpy(qos.CONTROL)
+        self._publisher = self.create_publisher(JointTrajectory, topics.MODEL_TARGET, control)
+        self.create_subscription(
+            JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control
+        )
+        self.create_subscription(WrenchStamped, topics.BALANCE_WRENCH, self._on_wrench, control)
+        self.diagnostics = base.Diagnostics(self, names.MODEL)
+        self._report("configured", convert.DiagnosticLevel.OK)
+
+    def _report(self, message: str, level: convert.DiagnosticLevel) -> None:
+        values: dict[str, object] = {
+            "lifecycle": "configured",
+            "steps": self._steps,
+            "bad_inputs": self._bad_inputs,
+        }
+        values.update({f"status_{k.lower()}": v for k, v in self._status_counts.items()})
+        self.diagnostics.update(level, message, values, now=True)
+
+    def _on_measured(self, msg: JointTrajectory) -> None:
+        stamp_ns = convert.header_stamp_ns(msg)
+        try:
+            convert.joint_trajectory_from_msg(msg, out=self._motion)
+            acc = self._motion[convert.ACCELERATION].copy()
+        except HybridTunnelError:
+            acc = np.full(2, np.nan)
+        self._latest_acc = acc
+        self._measured_acc[stamp_ns] = acc
+        while len(self._measured_acc) > _MAX_PENDING:
+            self._measured_acc.popitem(last=False)
+        if stamp_ns in self._pending:
+            self._step(stamp_ns, self._pending.pop(stamp_ns), acc)
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        stamp_ns = convert.header_stamp_ns(msg)
+        try:
+            wrench = convert.wrench_from_msg(msg, out=self._wrench)
+        except HybridTunnelError as exc:
+            self._bad_inputs += 1
+            self.get_logger().error(f"wrench refused: {exc}", throttle_duration_sec=1.0)
+            wrench = self._wrench
+            wrench[:] = np.nan
+        acc = self._measured_acc.get(stamp_ns)
+        if acc is None:
+            if self._exact:
+                self._pending[stamp_ns] = wrench.copy()
+                while len(self._pending) > _MAX_PENDING:
+                    self._pending.popitem(last=False)
+                return
+            acc = self._latest_acc
+        self._step(stamp_ns, wrench, acc)
+
+    def _step(self, stamp_ns: int, wrench: np.ndarray, acc: np.ndarray) -> None:
+        if self._origin_ns is None:
+            self._origin_ns = stamp_ns
+        t_s = (stamp_ns - self._origin_ns) * 1e-9
+        target, status = self._kernel.step(t_s, wrench, acc)
+        convert.joint_trajectory_to_msg(
+            target[0], target[1], target[2], stamp_ns, out=self._target_msg
+        )
+        self._publisher.publish(self._target_msg)
+        self._steps += 1
+        self._status_counts[status.name] += 1
+        if status == KernelStatus.DIVERGED:
+            self.get_logger().error(f"model diverged at t = {t_s:.4f} s", throttle_duration_sec=1.0)
+            self._report(f"model diverged at t = {t_s:.4f} s", convert.DiagnosticLevel.ERROR)
+        elif status != KernelStatus.OK:
+            self._report(f"kernel {status.name} at t = {t_s:.4f} s", convert.DiagnosticLevel.WARN)
+        elif self._steps % 500 == 0:
+            self.diagnostics.set_values({"steps": self._steps})
+
+
+def main(args: list[str] | None = None) -> int:
+    return base.main(AeroelasticModel, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

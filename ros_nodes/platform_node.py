@@ -1,0 +1,187 @@
+"""Motion platform node (managed): the simulated servo axes of :mod:`sim_core.platform`.
+
+Subscribes ``/platform/setpoint``, publishes ``/platform/joint_states`` and ``/platform/measured``
+with the same stamp. Tick 0 publishes the initial state (at rest at 0); each later tick steps the
+platform with the latest setpoint (or holds, before any setpoint) and publishes the state at the
+new time.
+
+- ``realtime``: a wall (steady) timer at the loop period drives the ticks, stamped with the node's
+  clock; runs while the node is *active*.
+- ``lockstep``: tick ``k + 1`` happens when ``/clock`` has reached ``t_{k+1}`` *and* the setpoint
+  stamped ``t_k`` has arrived (whichever comes last), stamped exactly ``t_{k+1}``. Tick 0 happens
+  on the first ``/clock`` while active.
+
+A real platform driver replaces this node by publishing and subscribing the same topics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rosgraph_msgs.msg import Clock
+from trajectory_msgs.msg import JointTrajectory
+
+from msgs_py import convert, qos, topics
+from ros_nodes import base, names
+from sim_core.errors import HybridTunnelError
+from sim_core.platform import Platform, PlatformStatus
+
+
+class MotionPlatform(LifecycleNode):
+    """The simulated heave-pitch platform."""
+
+    def __init__(self, *, node_name: str = names.PLATFORM, **kwargs: object) -> None:
+        super().__init__(node_name, **kwargs)
+        self._platform: Platform | None = None
+        self._timer = None
+        self._active = False
+        self._command = np.zeros((3, 2))
+        self._setpoint = np.zeros((3, 2))
+        self._setpoint_stamp_ns = -1
+        self._have_setpoint = False
+        self._k = 0
+        self._last_stamp_ns = -1
+        self._clock_ns = -1
+        self._saturated_count = 0
+        self._nonfinite_count = 0
+        self._bad_setpoints = 0
+        self._joint_state = convert.JointState()
+        self._measured = JointTrajectory()
+        self.diagnostics = base.Diagnostics(self, names.PLATFORM)
+        self.diagnostics.update(
+            convert.DiagnosticLevel.OK, "unconfigured", {"lifecycle": "unconfigured"}
+        )
+
+    # --- lifecycle ---------------------------------------------------------------------------
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self.clock_mode = base.declare_clock_mode(self)
+            config = base.declare_run_config(self, ("platform", "loop"))
+        except HybridTunnelError as exc:
+            return base.configure_failed(self, "configure", exc)
+        self.period_s = config.loop.period_s
+        self.period_ns = round(config.loop.period_s * 1e9)
+        self._platform = Platform(config.platform)
+        control = qos.to_rclpy(qos.CONTROL)
+        self._joint_state_pub = self.create_publisher(
+            convert.JointState, topics.PLATFORM_JOINT_STATES, control
+        )
+        self._measured_pub = self.create_publisher(
+            JointTrajectory, topics.PLATFORM_MEASURED, control
+        )
+        self.create_subscription(
+            JointTrajectory, topics.PLATFORM_SETPOINT, self._on_setpoint, control
+        )
+        if self.clock_mode == "lockstep":
+            self.create_subscription(
+                Clock, topics.CLOCK_TOPIC, self._on_clock, qos.to_rclpy(qos.CLOCK)
+            )
+        self._report("inactive")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = True
+        if self.clock_mode == "realtime":
+            self._timer = self.create_timer(
+                self.period_s, self._on_timer, clock=base.steady_clock()
+            )
+        self._report("active")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        self._report("inactive")
+        return TransitionCallbackReturn.SUCCESS
+
+    def _report(self, lifecycle: str) -> None:
+        self.diagnostics.update(
+            convert.DiagnosticLevel.OK,
+            lifecycle,
+            {
+                "lifecycle": lifecycle,
+                "ticks": self._k,
+                "saturated_steps": self._saturated_count,
+                "nonfinite_commands": self._nonfinite_count,
+                "bad_setpoints": self._bad_setpoints,
+            },
+            now=True,
+        )
+
+    # --- inputs ------------------------------------------------------------------------------
+
+    def _on_setpoint(self, msg: JointTrajectory) -> None:
+        try:
+            convert.joint_trajectory_from_msg(msg, out=self._setpoint)
+        except HybridTunnelError as exc:
+            self._bad_setpoints += 1
+            self.get_logger().error(f"setpoint refused, holding: {exc}", throttle_duration_sec=1.0)
+            return
+        self._command[:] = self._setpoint
+        self._have_setpoint = True
+        self._setpoint_stamp_ns = convert.header_stamp_ns(msg)
+        if self.clock_mode == "lockstep":
+            self._lockstep_tick()
+
+    def _on_clock(self, msg: Clock) -> None:
+        self._clock_ns = max(self._clock_ns, convert.clock_from_msg(msg))
+        self._lockstep_tick()
+
+    def _on_timer(self) -> None:
+        self._tick(base.now_ns(self))
+
+    def _lockstep_tick(self) -> None:
+        if not self._active or self._clock_ns < 0:
+            return
+        if self._k == 0:
+            self._tick(self._clock_ns)
+            return
+        next_ns = self._last_stamp_ns + self.period_ns
+        if self._clock_ns >= next_ns and self._setpoint_stamp_ns == self._last_stamp_ns:
+            self._tick(next_ns)
+
+    # --- one tick ----------------------------------------------------------------------------
+
+    def _tick(self, stamp_ns: int) -> None:
+        assert self._platform is not None
+        if self._k == 0:
+            position = np.zeros(2)
+            velocity = np.zeros(2)
+            acceleration = np.zeros(2)
+            self._command[0] = position
+            self._command[1:] = 0.0
+        else:
+            m = self._platform.step(self._command[0], self._command[1], self._command[2])
+            position, velocity, acceleration = m.position, m.velocity, m.acceleration
+            if m.status == PlatformStatus.SATURATED:
+                self._saturated_count += 1
+            elif m.status == PlatformStatus.NONFINITE_COMMAND:
+                self._nonfinite_count += 1
+        convert.joint_state_to_msg(position, velocity, stamp_ns, out=self._joint_state)
+        convert.joint_trajectory_to_msg(
+            position, velocity, acceleration, stamp_ns, out=self._measured
+        )
+        self._joint_state_pub.publish(self._joint_state)
+        self._measured_pub.publish(self._measured)
+        self._last_stamp_ns = stamp_ns
+        self._k += 1
+        if self._k % 500 == 0:
+            self.diagnostics.set_values(
+                {
+                    "ticks": self._k,
+                    "saturated_steps": self._saturated_count,
+                    "nonfinite_commands": self._nonfinite_count,
+                    "bad_setpoints": self._bad_setpoints,
+                }
+            )
+
+
+def main(args: list[str] | None = None) -> int:
+    return base.main(MotionPlatform, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,138 @@
+"""Profile player node (feedforward): plays a motion profile through ``/model/target``.
+
+The profile file (format of :mod:`sim_core.profile`) is loaded and checked against the platform
+envelope at start-up; a bad file stops the node with one message naming the line and the bound.
+
+The player answers each measured platform state (``/platform/measured``, stamp ``t_k``) with
+one target stamped ``t_k``: so it plays at the loop rate in both clocks, and deterministically in
+lockstep. Profile time runs from the first measured state after ``start`` (automatic with
+``autostart``); at the end it holds the last position at rest, or starts over with ``loop``.
+While stopped it holds the last position at rest. Services ``/profile_player/start`` and
+``/profile_player/stop`` (std_srvs/Trigger).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from msgs_py import convert, qos, topics
+from ros_nodes import base, names, params
+from sim_core.errors import DataError
+from sim_core.profile import load_profile
+
+
+class ProfilePlayer(Node):
+    """Feedforward target source."""
+
+    def __init__(self, *, node_name: str = names.PROFILE_PLAYER, **kwargs: object) -> None:
+        super().__init__(node_name, **kwargs)
+        self.clock_mode = base.declare_clock_mode(self)
+        config = base.declare_run_config(self, ("platform", "loop"))
+        path = params.declare(
+            self, "profile_file", "", description="motion profile CSV (see module doc)"
+        )
+        self.autostart = params.declare(
+            self, "autostart", True, description="play from the first measured state"
+        )
+        self.loop = params.declare(
+            self, "loop", False, description="start over at the end of the profile"
+        )
+        if not path:
+            raise DataError("parameter profile_file: expected a motion profile CSV, got none")
+        self._profile = load_profile(path, config.platform.limits())
+        self._playing = self.autostart
+        self._origin_ns: int | None = None
+        self._hold = np.zeros((3, 2))
+        self._motion = np.zeros((3, 2))
+        self._plays = 0
+        self._finished = False
+        self._target_msg = JointTrajectory()
+        control = qos.to_rclpy(qos.CONTROL)
+        self._publisher = self.create_publisher(JointTrajectory, topics.MODEL_TARGET, control)
+        self.create_subscription(
+            JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control
+        )
+        self.create_service(Trigger, names.PROFILE_START, self._on_start)
+        self.create_service(Trigger, names.PROFILE_STOP, self._on_stop)
+        self.diagnostics = base.Diagnostics(self, names.PROFILE_PLAYER)
+        self.diagnostics.update(
+            convert.DiagnosticLevel.OK,
+            "configured",
+            {
+                "lifecycle": "configured",
+                "profile": str(path),
+                "duration_s": self._profile.duration_s,
+                "playing": self._playing,
+            },
+        )
+
+    def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self._playing:
+            response.success = False
+            response.message = "start refused: already playing"
+            return response
+        self._playing = True
+        self._origin_ns = None
+        self._finished = False
+        response.success = True
+        response.message = "playing"
+        return response
+
+    def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if not self._playing:
+            response.success = False
+            response.message = "stop refused: not playing"
+            return response
+        self._playing = False
+        self._hold[0] = self._motion[0]
+        self._hold[1:] = 0.0
+        response.success = True
+        response.message = "stopped; holding the last position"
+        return response
+
+    def _on_measured(self, msg: JointTrajectory) -> None:
+        stamp_ns = convert.header_stamp_ns(msg)
+        target = self._hold
+        if self._playing:
+            if self._origin_ns is None:
+                self._origin_ns = stamp_ns
+            t_s = (stamp_ns - self._origin_ns) * 1e-9
+            if t_s > self._profile.duration_s:
+                if self.loop:
+                    self._origin_ns = stamp_ns
+                    self._plays += 1
+                    t_s = 0.0
+                else:
+                    self._playing = False
+                    self._finished = True
+                    self._hold[0] = self._motion[0]
+                    self._hold[1:] = 0.0
+                    self.diagnostics.update(
+                        convert.DiagnosticLevel.OK,
+                        "profile finished: holding",
+                        {"playing": False, "finished": True},
+                        now=True,
+                    )
+            if self._playing:
+                position, velocity, acceleration = self._profile.sample(self._profile.start_s + t_s)
+                self._motion[0], self._motion[1], self._motion[2] = (
+                    position,
+                    velocity,
+                    acceleration,
+                )
+                target = self._motion
+        convert.joint_trajectory_to_msg(
+            target[0], target[1], target[2], stamp_ns, out=self._target_msg
+        )
+        self._publisher.publish(self._target_msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    return base.main(ProfilePlayer, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

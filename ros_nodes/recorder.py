@@ -1,0 +1,116 @@
+"""Recorder node: every topic of the run into a rosbag2-compatible MCAP bag.
+
+One raw subscription per topic (the project topics of :mod:`msgs_py.topics`, including
+``/rosout``, ``/diagnostics`` and ``/clock``, plus :data:`ros_nodes.names.EXTRA_TOPICS`), each with
+the topic's QoS and a deep history (:func:`msgs_py.qos.recorder_qos`). The CDR bytes go unchanged
+to :meth:`msgs_py.bag.BagWriter.write_serialized`: log time is the receive time on the node's
+clock (sim time in lockstep), publish time the sender's source timestamp. The run config text and
+the software version are stored in the bag. The bag is finalised (summary, index,
+``metadata.yaml``) when the node is closed, which :func:`ros_nodes.base.main` does on SIGINT and
+SIGTERM.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from typing import Any
+
+from rclpy.node import Node
+
+from msgs_py import convert, qos, topics
+from msgs_py.bag import BagWriter
+from ros_nodes import base, names, params
+from sim_core import __version__
+from sim_core.errors import ConfigError
+from sim_core.run_config import run_config_text
+
+
+def message_class(type_name: str) -> Any:
+    """The generated Python class of ``pkg/msg/Type``."""
+    package, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def run_topics() -> dict[str, tuple[str, qos.QosSpec]]:
+    """Every topic of a run: name -> (type, QoS offered by its publishers)."""
+    found = {name: (spec.type_name, qos.qos_for(name)) for name, spec in topics.TOPICS.items()}
+    found.update(names.EXTRA_TOPICS)
+    return found
+
+
+class Recorder(Node):
+    """Writes the run's bag."""
+
+    def __init__(self, *, node_name: str = names.RECORDER, **kwargs: object) -> None:
+        super().__init__(node_name, **kwargs)
+        base.declare_clock_mode(self)
+        config = base.declare_run_config(self, ())
+        bag_path = params.declare(
+            self, "bag_path", "", description="bag directory to create (must not exist)"
+        )
+        mode = params.declare(self, "mode", "feedback", description="run mode, stored in the bag")
+        if not bag_path:
+            raise ConfigError("parameter bag_path: expected a bag directory to create, got none")
+        self._writer: BagWriter | None = BagWriter(
+            bag_path,
+            config_text=run_config_text(config),
+            software_version=__version__,
+            custom_data={"mode": mode, "clock": self.get_parameter("clock_mode").value},
+        )
+        self._count = 0
+        for topic, (type_name, offered) in sorted(run_topics().items()):
+            self._writer.add_topic(topic, type_name, offered)
+            depth_spec = qos.QosSpec(
+                offered.reliability,
+                offered.durability,
+                max(offered.depth, qos.RECORDER_DEPTH),
+                offered.lifespan_ns,
+            )
+            self.create_subscription(
+                message_class(type_name),
+                topic,
+                lambda data, info, topic=topic: self._on_message(topic, data, info),
+                qos.to_rclpy(depth_spec),
+                raw=True,
+            )
+        self.diagnostics = base.Diagnostics(self, names.RECORDER)
+        self.diagnostics.update(
+            convert.DiagnosticLevel.OK,
+            "recording",
+            {"lifecycle": "configured", "bag": str(bag_path), "messages": 0},
+        )
+        self.create_timer(1.0, self._report, clock=base.steady_clock())
+        self.get_logger().info(f"recording {len(run_topics())} topics to {bag_path}")
+
+    def _on_message(self, topic: str, data: bytes, info: dict[str, int]) -> None:
+        if self._writer is None:
+            return
+        stamp_ns = max(base.now_ns(self), 0)
+        publish_ns = int(info.get("source_timestamp", stamp_ns)) if info else stamp_ns
+        self._writer.write_serialized(topic, stamp_ns, data, publish_time_ns=publish_ns)
+        self._count += 1
+
+    def _report(self) -> None:
+        if self._writer is not None:
+            self.diagnostics.set_values(
+                {"messages": self._count, "durable": self._writer.durable_message_count}
+            )
+
+    def close(self) -> None:
+        """Finalise the bag (idempotent)."""
+        if self._writer is not None:
+            writer, self._writer = self._writer, None
+            writer.close()
+            # the context may be shut down already (signal): no rosout logging here
+            print(
+                f"[recorder] bag finalised: {writer.path} ({self._count} messages)", file=sys.stderr
+            )
+
+
+def main(args: list[str] | None = None) -> int:
+    return base.main(Recorder, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
