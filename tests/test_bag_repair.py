@@ -1,0 +1,419 @@
+"""`hybrid-tunnel bag check|recover`: damaged bags are reported and their readable part recovered.
+
+Each damaged bag is a copy of a bag written by BagWriter (small chunks), truncated, with bytes
+flipped inside a chunk, with a chunk's framing broken, or written by a process killed with
+SIGKILL. Which messages each chunk held is worked out with the mcap library's own chunk reader
+(``mcap.stream_reader.breakup_chunk``), independently of the module under test, and every recovered
+bag is read back with both the mcap reader and rosbags.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import selectors
+import shutil
+import signal
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from mcap.data_stream import ReadDataStream
+from mcap.reader import make_reader
+from mcap.records import Chunk, ChunkIndex, Message
+from mcap.stream_reader import breakup_chunk
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+from msgs_py import bag, bag_repair, convert, topics
+from ros_nodes.cli.main import main
+from sim_core.errors import DataError
+
+REPO = Path(__file__).resolve().parents[1]
+N_STEPS = 1500
+T0_NS = 1_000_000_000
+CONFIG_TEXT = "run:\n  mode: feedback\n"
+RawMessage = tuple[str, int, int, int, bytes]  # topic, log time, publish time, sequence, CDR
+
+
+def _stamp(step: int) -> int:
+    return T0_NS + step * 1_000_000
+
+
+@pytest.fixture(scope="module")
+def source(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("repair") / "run"
+    with bag.BagWriter(path, config_text=CONFIG_TEXT, chunk_size_bytes=4096) as writer:
+        for step in range(N_STEPS):
+            stamp = _stamp(step)
+            writer.write_message(
+                topics.BALANCE_WRENCH, stamp, convert.wrench_to_msg([step, 1, 2, 3, 4, 5], stamp)
+            )
+            writer.write_message(topics.CLOCK_TOPIC, stamp, convert.clock_to_msg(stamp))
+            if step % 50 == 0:
+                status = convert.diagnostic_status(
+                    convert.DiagnosticLevel.OK, "platform", f"step {step}", {"step": step}
+                )
+                writer.write_message(
+                    topics.DIAGNOSTICS, stamp, convert.diagnostic_array([status], stamp)
+                )
+    return path
+
+
+def _raw(path: Path) -> list[RawMessage]:
+    """Every message of a finished bag through the mcap reader's index, in file order."""
+    with bag.mcap_file(path).open("rb") as stream:
+        reader = make_reader(stream)
+        assert reader.get_summary() is not None, f"{path}: no summary"
+        return [
+            (channel.topic, m.log_time, m.publish_time, m.sequence, bytes(m.data))
+            for _, channel, m in reader.iter_messages(log_time_order=False)
+        ]
+
+
+def _rosbags(path: Path) -> list[tuple[str, int, bytes]]:
+    """Every message through rosbags, each decoded once to prove the CDR is sound."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    out = []
+    with Reader(path) as reader:
+        for connection, stamp_ns, data in reader.messages():
+            store.deserialize_cdr(data, connection.msgtype)
+            out.append((connection.topic, stamp_ns, bytes(data)))
+        assert reader.message_count == len(out)
+    return out
+
+
+def _chunks(path: Path) -> list[ChunkIndex]:
+    with bag.mcap_file(path).open("rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None
+    return sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+
+
+def _chunk_messages(path: Path, index: ChunkIndex) -> list[Message]:
+    """The messages inside one chunk, by the mcap library's own chunk reader."""
+    data = bag.mcap_file(path).read_bytes()
+    body = data[index.chunk_start_offset + 9 : index.chunk_start_offset + index.chunk_length]
+    chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
+    return [r for r in breakup_chunk(chunk) if isinstance(r, Message)]
+
+
+def _keys(path: Path, indexes: list[ChunkIndex]) -> set[tuple[str, int, int]]:
+    """(topic, log time, sequence) of every message in the given chunks of a finished bag."""
+    with bag.mcap_file(path).open("rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None
+    topic_of = {c.id: c.topic for c in summary.channels.values()}
+    return {
+        (topic_of[m.channel_id], m.log_time, m.sequence)
+        for index in indexes
+        for m in _chunk_messages(path, index)
+    }
+
+
+def _without(messages: list[RawMessage], keys: set[tuple[str, int, int]]) -> list[RawMessage]:
+    return [m for m in messages if (m[0], m[1], m[3]) not in keys]
+
+
+def _damaged_copy(source: Path, tmp_path: Path, name: str) -> tuple[Path, Path]:
+    target = tmp_path / name
+    shutil.copytree(source, target)
+    return target, target / "run_0.mcap"
+
+
+def _assert_recovered(
+    damaged: Path, tmp_path: Path, expected: list[RawMessage]
+) -> bag_repair.BagReport:
+    out = tmp_path / "fixed"
+    report, copy = bag_repair.recover_bag(damaged, out)
+    assert copy.status == bag_repair.INTACT, copy.format()
+    assert _raw(out) == expected, "the copy holds exactly the readable messages, in order"
+    assert _rosbags(out) == [(t, stamp, data) for t, stamp, _, _, data in expected]
+    info = bag.read_metadata(out)
+    assert info["message_count"] == len(expected)
+    counts = {
+        t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]
+    }
+    for topic in {m[0] for m in expected}:
+        assert counts[topic] == sum(1 for m in expected if m[0] == topic), topic
+    if expected:
+        first, last = min(m[1] for m in expected), max(m[1] for m in expected)
+        assert info["starting_time"]["nanoseconds_since_epoch"] == first
+        assert info["duration"]["nanoseconds"] == last - first
+    assert info["relative_file_paths"] == ["fixed_0.mcap"]
+    run_info, config = bag.read_run_info(out)
+    assert config == CONFIG_TEXT and "software_version" in run_info
+    return report
+
+
+# --- intact -------------------------------------------------------------------------------------
+
+
+def test_intact_bag(source: Path, tmp_path: Path) -> None:
+    report = bag_repair.check_bag(source)
+    assert report.status == bag_repair.INTACT and report.exit_code == 0, report.format()
+    assert report.finished and report.summary_ok
+    assert report.n_chunks == report.n_chunks_intact == len(_chunks(source)) > 10
+    assert report.first_corrupt_offset is None and report.truncated_at is None
+    assert {name: t.readable for name, t in report.topics.items()} == {
+        topics.BALANCE_WRENCH: N_STEPS,
+        topics.CLOCK_TOPIC: N_STEPS,
+        topics.DIAGNOSTICS: N_STEPS // 50,
+    }
+    _assert_recovered(source, tmp_path, _raw(source))
+    assert bag.read_metadata(tmp_path / "fixed")["custom_data"]["recovered_from"] == str(source)
+
+
+def test_bare_mcap_file_is_checked_without_metadata(source: Path) -> None:
+    report = bag_repair.check_bag(bag.mcap_file(source))
+    assert report.status == bag_repair.INTACT and not report.metadata_problems
+
+
+# --- damaged ------------------------------------------------------------------------------------
+
+
+def test_truncated_bag(source: Path, tmp_path: Path) -> None:
+    chunks = _chunks(source)
+    damaged, file = _damaged_copy(source, tmp_path, "cut")
+    cut_chunk = chunks[5]
+    data = file.read_bytes()
+    file.write_bytes(data[: cut_chunk.chunk_start_offset + cut_chunk.chunk_length // 2])
+    report = bag_repair.check_bag(damaged)
+    assert report.status == bag_repair.DAMAGED and report.exit_code == 1
+    assert not report.finished
+    assert report.truncated_at == report.first_corrupt_offset == cut_chunk.chunk_start_offset
+    assert report.n_chunks_intact == 5
+    expected = _without(_raw(source), _keys(source, chunks[5:]))
+    assert report.messages_readable == len(expected)
+    assert any("says" in text for text in report.metadata_problems), "metadata.yaml mismatch"
+    text = report.format()
+    assert "truncated" in text and "no footer" in text
+    _assert_recovered(damaged, tmp_path, expected)
+
+
+def test_corrupt_chunk_is_skipped_and_reported(source: Path, tmp_path: Path) -> None:
+    chunks = _chunks(source)
+    target = chunks[3]
+    lost = _chunk_messages(source, target)
+    damaged, file = _damaged_copy(source, tmp_path, "flip")
+    data = bytearray(file.read_bytes())
+    middle = target.chunk_start_offset + target.chunk_length // 2
+    data[middle : middle + 4] = bytes(b ^ 0xFF for b in data[middle : middle + 4])
+    file.write_bytes(data)
+    report = bag_repair.check_bag(damaged)
+    assert report.status == bag_repair.DAMAGED, report.format()
+    assert report.finished and report.summary_ok
+    assert report.n_chunks == len(chunks) and report.n_chunks_intact == len(chunks) - 1
+    assert report.first_corrupt_offset == target.chunk_start_offset
+    (problem,) = report.corrupt
+    assert "CRC mismatch" in problem.reason or "decompress" in problem.reason
+    lost_by_topic: dict[str, int] = {}
+    channels = {c.id: c.topic for c in report.channels_by_id.values()}
+    for message in lost:
+        topic = channels[message.channel_id]
+        lost_by_topic[topic] = lost_by_topic.get(topic, 0) + 1
+    assert {t: r.lost for t, r in report.topics.items() if r.lost} == lost_by_topic
+    expected = _without(_raw(source), _keys(source, [target]))
+    assert report.messages_readable == len(expected) == N_STEPS * 2 + N_STEPS // 50 - len(lost)
+    _assert_recovered(damaged, tmp_path, expected)
+
+
+def test_corrupt_first_chunk_takes_channels_from_the_summary(source: Path, tmp_path: Path) -> None:
+    """The first chunk holds the schema and channel records: the summary repeats them."""
+    first = _chunks(source)[0]
+    damaged, file = _damaged_copy(source, tmp_path, "first")
+    data = bytearray(file.read_bytes())
+    data[first.chunk_start_offset + first.chunk_length - 10] ^= 0x5A
+    file.write_bytes(data)
+    report = bag_repair.check_bag(damaged)
+    assert report.status == bag_repair.DAMAGED
+    assert any("from the summary" in text for text in report.reconstructed_channels)
+    original = _raw(source)
+    expected = _without(original, _keys(source, [first]))
+    assert len(expected) == len(original) - len(_chunk_messages(source, first))
+    _assert_recovered(damaged, tmp_path, expected)
+
+
+def test_broken_framing_resynchronises_on_the_next_chunk(source: Path, tmp_path: Path) -> None:
+    chunks = _chunks(source)
+    target = chunks[4]
+    damaged, file = _damaged_copy(source, tmp_path, "frame")
+    data = bytearray(file.read_bytes())
+    data[target.chunk_start_offset] = 0x00  # the chunk's opcode: the record framing is lost
+    file.write_bytes(data)
+    report = bag_repair.check_bag(damaged)
+    assert report.status == bag_repair.DAMAGED
+    (problem,) = report.corrupt
+    assert problem.offset == target.chunk_start_offset and "framing" in problem.reason
+    expected = _without(_raw(source), _keys(source, [target]))
+    assert report.n_chunks_intact == len(chunks) - 1
+    _assert_recovered(damaged, tmp_path, expected)
+
+
+def test_missing_metadata_yaml_is_regenerated(source: Path, tmp_path: Path) -> None:
+    damaged, _ = _damaged_copy(source, tmp_path, "nometa")
+    (damaged / bag.METADATA_FILE).unlink()
+    report = bag_repair.check_bag(damaged)
+    assert report.status == bag_repair.DAMAGED and report.metadata_problems == ["missing"]
+    _assert_recovered(damaged, tmp_path, _raw(source))
+
+
+# --- unreadable ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("content", "expected"),
+    [
+        (b"", "is an empty file"),
+        (b"time_s,heave_m\n0,0\n", r"not an MCAP file \(bad magic\)"),
+        (b"\x89MCAP0\r\n\x05" + b"\x00" * 30, "header record is missing or broken"),
+    ],
+)
+def test_unreadable_files(tmp_path: Path, content: bytes, expected: str) -> None:
+    path = tmp_path / "bad.mcap"
+    path.write_bytes(content)
+    with pytest.raises(DataError, match=expected):
+        bag_repair.check_bag(path)
+    with pytest.raises(DataError, match=expected):
+        bag_repair.recover_bag(path, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_bag(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="no bag at"):
+        bag_repair.check_bag(tmp_path / "nothing")
+
+
+# --- a writer killed with SIGKILL ---------------------------------------------------------------
+
+_KILLED_WRITER = r"""
+import sys
+from msgs_py import bag, convert, topics
+writer = bag.BagWriter(sys.argv[1], config_text="run:\n  mode: feedback\n",
+                       chunk_size_bytes=4096, flush_interval_ns=None)
+durable, step = -1, 0
+while True:
+    stamp = 1_000_000_000 + step * 1_000_000
+    writer.write_message(topics.BALANCE_WRENCH, stamp,
+                         convert.wrench_to_msg([step, 1, 2, 3, 4, 5], stamp))
+    writer.write_message(topics.CLOCK_TOPIC, stamp, convert.clock_to_msg(stamp))
+    step += 1
+    if writer.durable_message_count != durable:
+        durable = writer.durable_message_count
+        print(durable, flush=True)
+"""
+
+
+def _killed_bag(path: Path, n_durable: int) -> int:
+    process = subprocess.Popen(
+        [sys.executable, "-c", _KILLED_WRITER, str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=str(REPO)),
+    )
+    durable = 0
+    try:
+        assert process.stdout is not None
+        selector = selectors.DefaultSelector()
+        selector.register(process.stdout, selectors.EVENT_READ)
+        deadline = time.monotonic() + 60.0
+        while durable < n_durable:
+            remaining = deadline - time.monotonic()
+            assert remaining > 0, f"writer did not make {n_durable} messages durable in 60 s"
+            if not selector.select(timeout=remaining):
+                continue
+            line = process.stdout.readline()
+            assert line, f"writer exited early: {process.stderr.read() if process.stderr else ''}"
+            durable = int(line)
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait(timeout=30)
+        for pipe in (process.stdout, process.stderr):
+            if pipe is not None:
+                pipe.close()
+    assert process.returncode == -signal.SIGKILL
+    return durable
+
+
+def _first_chunk_offset(data: bytes) -> int:
+    """Offset of the first chunk record (MCAP framing: magic, then opcode u8, length u64, body)."""
+    position = 8
+    while data[position] != 0x06:
+        (length,) = struct.unpack_from("<Q", data, position + 1)
+        position += 9 + length
+    return position
+
+
+def test_bag_of_a_killed_writer(tmp_path: Path) -> None:
+    path = tmp_path / "killed"
+    durable = _killed_bag(path, 1500)
+    report = bag_repair.check_bag(path)
+    assert report.status == bag_repair.DAMAGED and not report.finished
+    assert report.messages_readable >= durable
+    assert any(
+        f"messages, {report.messages_readable} are readable" in text
+        for text in report.metadata_problems
+    ), report.metadata_problems
+    out = tmp_path / "fixed"
+    bag_repair.recover_bag(path, out)
+    recovered = _rosbags(out)
+    assert len(recovered) == report.messages_readable
+    store = get_typestore(Stores.ROS2_JAZZY)
+    wrenches = [
+        store.deserialize_cdr(data, "geometry_msgs/msg/WrenchStamped")
+        for topic, _, data in recovered
+        if topic == topics.BALANCE_WRENCH
+    ]
+    assert [w.wrench.force.x for w in wrenches] == list(range(len(wrenches)))
+    assert len(_raw(out)) == len(recovered)
+
+    # the same killed bag with its first chunk (schema and channel records) destroyed: there is no
+    # summary, so the channels come from metadata.yaml, in the order BagWriter registered them
+    data = bytearray(bag.mcap_file(path).read_bytes())
+    first_offset = _first_chunk_offset(bytes(data))
+    data[first_offset + 60] ^= 0xFF
+    broken = tmp_path / "broken"
+    shutil.copytree(path, broken)
+    bag.mcap_file(broken).write_bytes(data)
+    report = bag_repair.check_bag(broken)
+    assert report.status == bag_repair.DAMAGED
+    assert report.first_corrupt_offset == first_offset
+    assert any("from metadata.yaml" in text for text in report.reconstructed_channels)
+    out2 = tmp_path / "fixed2"
+    bag_repair.recover_bag(broken, out2)
+    again = _rosbags(out2)
+    assert 0 < len(again) < len(recovered)
+    assert again == recovered[len(recovered) - len(again) :], "all but the first chunk"
+
+
+# --- command line -------------------------------------------------------------------------------
+
+
+def test_command_line(source: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bag", "check", str(source)]) == 0
+    assert "INTACT" in capsys.readouterr().out
+    damaged, file = _damaged_copy(source, tmp_path, "cli")
+    file.write_bytes(file.read_bytes()[:-1000])
+    assert main(["bag", "check", "--json", str(damaged)]) == 1
+    report = json.loads(capsys.readouterr().out)
+    assert report["status"] == "damaged" and report["exit_code"] == 1 and not report["finished"]
+    assert main(["bag", "recover", str(damaged)]) == 1
+    assert "recovered" in capsys.readouterr().out
+    out = tmp_path / "cli_recovered"
+    assert yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert main(["bag", "check", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["bag", "recover", str(damaged)]) == 3, "the target exists"
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "exists already" in error
+    not_mcap = tmp_path / "notes.mcap"
+    not_mcap.write_text("hello\n")
+    assert main(["bag", "check", str(not_mcap)]) == 3
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "not an MCAP file" in error
