@@ -8,8 +8,9 @@ DESIGN.md section 4 asks for: the ament index marker, ``share/hybrid_tunnel/pack
 with ``-m ros_nodes.<module>`` and passes its arguments through, whether or not the venv is on
 PATH, and one console script per node.
 
-The shims are run against stub ``ros_nodes`` modules placed first on PYTHONPATH, which print the
-interpreter, prefix, module and argv they got: that checks the mechanism without starting ROS.
+The shims are run against stub node modules written over the installed ones in the temporary
+venv, which print the interpreter, prefix, argv and environment they got: that checks the mechanism
+without starting ROS.
 """
 
 from __future__ import annotations
@@ -52,9 +53,10 @@ SOURCES = ("pyproject.toml", "setup.py", "package.xml", "README.md", "sim_core",
            "ros_nodes")  # fmt: skip
 PIP_TIMEOUT_S = 240.0
 RUN_TIMEOUT_S = 30.0
-STUB = """import json, sys
+STUB = """import json, os, sys
 print(json.dumps({"executable": sys.executable, "prefix": sys.prefix, "module": __name__,
-                  "argv": sys.argv[1:]}))
+                  "argv": sys.argv[1:], "pythonpath": os.environ.get("PYTHONPATH"),
+                  "ld_library_path": os.environ.get("LD_LIBRARY_PATH")}))
 """
 
 
@@ -162,9 +164,11 @@ def test_shim_file(venv: Path, node: str) -> None:
     subprocess.run(["sh", "-n", str(shim)], check=True, timeout=RUN_TIMEOUT_S)
 
 
-def _run_shim(shim: Path, stubs: Path, args: list[str], cwd: Path) -> dict[str, object]:
+def _run_shim(
+    shim: Path, args: list[str], cwd: Path, extra_env: dict[str, str] | None = None
+) -> dict[str, object]:
     env = _bare_environment()
-    env["PYTHONPATH"] = str(stubs)
+    env.update(extra_env or {})
     result = subprocess.run(
         [str(shim), *args],
         check=False,
@@ -180,15 +184,14 @@ def _run_shim(shim: Path, stubs: Path, args: list[str], cwd: Path) -> dict[str, 
 
 
 @pytest.fixture(scope="module")
-def stubs(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """``ros_nodes`` stub modules that report how they were started."""
-    root = tmp_path_factory.mktemp("stubs")
-    package = root / "ros_nodes"
-    package.mkdir()
-    (package / "__init__.py").write_text("", encoding="utf-8")
+def stubs(venv: Path) -> Path:
+    """Node modules of the temporary venv replaced by stubs that report how they were started."""
+    package = venv / "lib" / "python3.11" / "site-packages" / "ros_nodes"
     for module in NODES.values():
+        if (REPO / "ros_nodes" / f"{module}.py").is_file():
+            assert (package / f"{module}.py").is_file(), f"ros_nodes.{module} not installed"
         (package / f"{module}.py").write_text(STUB, encoding="utf-8")
-    return root
+    return package
 
 
 @pytest.mark.parametrize("node", sorted(NODES))
@@ -196,9 +199,18 @@ def test_shim_execs_the_venv_python_with_the_node_module(
     venv: Path, stubs: Path, node: str, tmp_path: Path
 ) -> None:
     args = ["--ros-args", "-p", "loop_rate_hz:=500", "-r", "__ns:=/a b", ""]
-    reported = _run_shim(venv / "lib" / PACKAGE / node, stubs, args, tmp_path)
+    sourced_ros = {"PYTHONPATH": "/opt/ros/jazzy/lib/python3.12/site-packages",
+                   "LD_LIBRARY_PATH": "/opt/ros/jazzy/lib"}  # fmt: skip
+    reported = _run_shim(venv / "lib" / PACKAGE / node, args, tmp_path, sourced_ros)
     assert Path(str(reported["prefix"])) == venv, "the shim must run the venv's interpreter"
     assert reported["module"] == "__main__" and reported["argv"] == args
+    assert reported["pythonpath"] is None and reported["ld_library_path"] is None
+
+
+def test_shim_keeps_the_environment_on_request(venv: Path, stubs: Path, tmp_path: Path) -> None:
+    env = {"PYTHONPATH": str(tmp_path), "LD_LIBRARY_PATH": "/x", "HYBRID_TUNNEL_KEEP_ENV": "1"}
+    reported = _run_shim(venv / "lib" / PACKAGE / "recorder", [], tmp_path, env)
+    assert reported["pythonpath"] == str(tmp_path) and reported["ld_library_path"] == "/x"
 
 
 def test_shim_falls_back_to_the_interpreter_that_installed_it(
@@ -209,7 +221,7 @@ def test_shim_falls_back_to_the_interpreter_that_installed_it(
     moved.mkdir(parents=True)
     shim = moved / "model"
     shutil.copy2(venv / "lib" / PACKAGE / "model", shim)
-    reported = _run_shim(shim, stubs, ["x"], tmp_path)
+    reported = _run_shim(shim, ["x"], tmp_path)
     assert Path(str(reported["prefix"])) == venv
     assert Path(str(reported["executable"])).parent == venv / "bin"
 
@@ -231,6 +243,3 @@ def test_the_install_is_a_regular_copy(venv: Path) -> None:
     site = venv / "lib" / "python3.11" / "site-packages"
     assert (site / "ros_nodes" / "__init__.py").is_file()
     assert not list(site.glob("__editable__*")), "expected a regular install, not an editable one"
-    for module in NODES.values():
-        if (REPO / "ros_nodes" / f"{module}.py").is_file():
-            assert (site / "ros_nodes" / f"{module}.py").is_file(), module
