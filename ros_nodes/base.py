@@ -17,6 +17,7 @@ from typing import Any
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.node import Node
 
@@ -171,6 +172,11 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        # a signal can shut the context down while the executor builds its wait set (rclpy
+        # raises RCLError instead of ExternalShutdownException): a clean shutdown all the same
+        if rclpy.ok():
+            raise
     except HybridTunnelError as exc:
         print(f"{getattr(node, 'get_name', lambda: 'node')()}: error: {exc}", file=sys.stderr)
         exit_code = exc.exit_code

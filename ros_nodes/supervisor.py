@@ -58,7 +58,7 @@ class Supervisor(Node):
         self.wrench_timeout_s = params.declare(
             self,
             "wrench_timeout_s",
-            0.1,
+            0.5,
             description="fault when no balance wrench arrived for this long (node clock)",
             unit="s",
             gt=0.0,
@@ -132,7 +132,7 @@ class Supervisor(Node):
             self._on_wrench,
             qos.to_rclpy(qos.CONTROL),
         )
-        self._clients = {
+        self._lifecycle_clients = {
             node: self.create_client(ChangeState, f"/{node}/change_state")
             for node in names.LIFECYCLE_NODES
         }
@@ -292,7 +292,7 @@ class Supervisor(Node):
             self._set_state(names.RUNNING, f"{self.mode} run, {self.clock_mode} clock")
             return
         node = self._activating[0]
-        client = self._clients[node]
+        client = self._lifecycle_clients[node]
         if not client.service_is_ready():
             self._fault(f"activation of {node}: its change_state service is not available")
             return
@@ -348,7 +348,7 @@ class Supervisor(Node):
         reason = self.reason
         self._set_state(self._stop_final, f"{reason}; {detail}")
         for node in reversed(names.LIFECYCLE_NODES):
-            client = self._clients[node]
+            client = self._lifecycle_clients[node]
             if node in self.required and client.service_is_ready():
                 request = ChangeState.Request()
                 request.transition.id = Transition.TRANSITION_DEACTIVATE

@@ -1,0 +1,47 @@
+"""``hybrid-tunnel run feedback|feedforward``: a whole ROS 2 run, every node its own process."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    parser = sub.add_parser(
+        "run",
+        help="run a hybrid test on ROS 2 (simulated tunnel and platform) and record it",
+        description="Start every node as its own process (LOCALHOST discovery, its own ROS "
+        "domain), arm and start the run through the supervisor, stop it after the duration, "
+        "shut down cleanly and write summary.json and plots into the bag directory.",
+    )
+    parser.add_argument("mode", choices=("feedback", "feedforward"))
+    parser.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime")
+    parser.add_argument(
+        "--duration", type=float, default=None, metavar="S", help="run time (default: config)"
+    )
+    parser.add_argument("--config", type=Path, default=None, metavar="FILE", help="run config")
+    parser.add_argument(
+        "--profile", type=Path, default=None, metavar="FILE", help="motion profile (feedforward)"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, metavar="DIR", help="bag directory to create"
+    )
+    parser.add_argument(
+        "--domain-id", type=int, default=None, metavar="N", help="ROS_DOMAIN_ID (default: free)"
+    )
+    parser.set_defaults(handler=handle)
+
+
+def handle(args: argparse.Namespace) -> int:
+    from ros_nodes.launcher import RunOptions, launch
+
+    options = RunOptions(
+        mode=args.mode,
+        clock=args.clock,
+        duration_s=args.duration,
+        config=args.config,
+        profile=args.profile,
+        out=args.out,
+        domain_id=args.domain_id,
+    )
+    return launch(options, lambda text: print(text, flush=True))

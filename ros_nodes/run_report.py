@@ -1,0 +1,376 @@
+"""What a run achieved, from its bag: loop rate, jitter, latency, J-metrics; summary.json and plots.
+
+Figures (all from the recorded messages, aligned by header stamp ``t_k``):
+
+- *achieved loop rate*: ``(n - 1) / (t_last - t_first)`` over the measured platform states;
+- *jitter*: the spread of the measured-state stamp intervals about the period (std, p99 of
+  ``|dt - T|``, largest interval), and *lost cycles* ``sum(max(round(dt / T) - 1, 0))``;
+- *latency* (realtime only; lockstep time is simulated): setpoint publish time (the sender's
+  source timestamp, recorded as MCAP ``publish_time``) minus its stamp, which is the stamp of the
+  measured state and of the balance wrench it answers: p50, p99, max;
+- *J-metrics* against the offline free-flight reference (``sim_core.simulation``), through
+  ``sim_core.simulation.hybrid_summary`` on the recorded signals, the reference interpolated onto
+  the recorded stamps (exact on the lockstep grid). The reference is computed in a child process
+  with single-threaded BLAS (see :func:`reference_columns`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from msgs_py import topics
+from msgs_py.bag import is_finished, mcap_file, read_bag
+
+NS = 1e-9
+
+
+def read_run(bag: Path) -> dict[str, Any]:
+    """Per-topic arrays of a bag: stamps, positions, wrench moments, publish times."""
+    series: dict[str, dict[str, list[Any]]] = {}
+
+    def add(topic: str, stamp_ns: int, publish_ns: int | None, message: Any) -> None:
+        entry = series.setdefault(topic, {"stamp": [], "publish": [], "value": [], "log": []})
+        if topic in (topics.PLATFORM_MEASURED, topics.PLATFORM_SETPOINT, topics.MODEL_TARGET):
+            point = message.points[0]
+            entry["value"].append(list(point.positions))
+        elif topic == topics.BALANCE_WRENCH:
+            w = message.wrench
+            entry["value"].append([w.force.z, w.torque.x, w.torque.y])
+        elif topic == topics.SUPERVISOR_STATE:
+            entry["value"].append(message.data)
+        else:
+            return
+        header = getattr(message, "header", None)
+        entry["stamp"].append(
+            header.stamp.sec * 1_000_000_000 + header.stamp.nanosec if header else stamp_ns
+        )
+        entry["publish"].append(publish_ns)
+        entry["log"].append(stamp_ns)
+
+    if is_finished(bag):
+        from mcap.reader import make_reader
+        from mcap_ros2.decoder import DecoderFactory
+
+        with mcap_file(bag).open("rb") as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            for _, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+                add(channel.topic, message.log_time, message.publish_time, decoded)
+    else:
+        for record in read_bag(bag):
+            add(record.topic, record.stamp_ns, None, record.message)
+    return series
+
+
+def reference_columns(config_text: str, duration_s: float) -> dict[str, np.ndarray] | None:
+    """Free-flight reference ``(times_s, heave_m, pitch_rad, moment_x_nm)`` for the run.
+
+    Computed in a child process (``python -m ros_nodes.run_report --reference``) with one BLAS
+    thread: in a process whose BLAS is threaded the eigen-solution takes seconds to minutes on 2
+    cores. Returns None (with the reason printed) if the reference cannot be computed.
+    """
+    with tempfile.TemporaryDirectory() as work:
+        config_path = Path(work) / "config.yaml"
+        out_path = Path(work) / "reference.npz"
+        config_path.write_text(config_text)
+        env = dict(os.environ)
+        for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            env[name] = "1"
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "ros_nodes.run_report",
+                "--reference",
+                str(config_path),
+                str(duration_s),
+                str(out_path),
+            ],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+            check=False,
+        )
+        if result.returncode != 0 or not out_path.exists():
+            print(f"free-flight reference failed: {result.stderr.strip()[-500:]}", file=sys.stderr)
+            return None
+        with np.load(out_path) as data:
+            return {key: data[key] for key in data.files}
+
+
+def _write_reference(config_path: str, duration_s: float, out_path: str) -> None:
+    from sim_core import simulation
+    from sim_core.run_config import load_run_config, with_changes
+
+    config = with_changes(load_run_config(config_path), loop={"duration_s": duration_s})
+    # Hook: the lead's ``freeflight_reference(config)`` if present, else simulate_freeflight.
+    make = getattr(simulation, "freeflight_reference", None) or simulation.simulate_freeflight
+    result = make(config)
+    np.savez(
+        out_path,
+        times_s=result.times_s,
+        heave_m=result.columns["heave_m"],
+        pitch_rad=result.columns["pitch_rad"],
+        moment_x_nm=result.columns["moment_x_nm"],
+    )
+
+
+def _percentiles(values: np.ndarray) -> dict[str, float] | None:
+    if values.size == 0:
+        return None
+    return {
+        "p50_us": float(np.percentile(values, 50) * 1e6),
+        "p99_us": float(np.percentile(values, 99) * 1e6),
+        "max_us": float(np.max(values) * 1e6),
+    }
+
+
+def summarize(
+    series: dict[str, Any], period_s: float, clock: str, reference: dict[str, np.ndarray] | None
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The summary mapping and the aligned signals used for the plots."""
+    summary: dict[str, Any] = {"counts": {t: len(v["stamp"]) for t, v in series.items()}}
+    measured = series.get(topics.PLATFORM_MEASURED)
+    if not measured or len(measured["stamp"]) < 2:
+        summary["error"] = "fewer than 2 measured platform states recorded"
+        return summary, {}
+    stamps = np.asarray(measured["stamp"], dtype=np.int64)
+    dt = np.diff(stamps) * NS
+    span_s = float((stamps[-1] - stamps[0]) * NS)
+    summary["cycles"] = int(stamps.size)
+    summary["run_time_s"] = span_s + period_s
+    summary["achieved_loop_rate_hz"] = (stamps.size - 1) / span_s if span_s > 0 else None
+    summary["loop_rate_hz"] = 1.0 / period_s
+    deviation = np.abs(dt - period_s)
+    summary["jitter"] = {
+        "std_us": float(np.std(dt) * 1e6),
+        "p99_abs_us": float(np.percentile(deviation, 99) * 1e6),
+        "max_interval_ms": float(np.max(dt) * 1e3),
+    }
+    summary["lost_cycles"] = int(np.sum(np.maximum(np.round(dt / period_s) - 1, 0)))
+    setpoint = series.get(topics.PLATFORM_SETPOINT, {"stamp": [], "publish": [], "value": []})
+    summary["setpoints_missing"] = int(stamps.size - len(setpoint["stamp"]))
+    if clock == "realtime" and setpoint["stamp"] and setpoint["publish"][0] is not None:
+        latency = (
+            np.asarray(setpoint["publish"], dtype=np.int64)
+            - np.asarray(setpoint["stamp"], dtype=np.int64)
+        ) * NS
+        summary["latency_balance_stamp_to_setpoint_publish"] = _percentiles(latency)
+    else:
+        summary["latency_balance_stamp_to_setpoint_publish"] = None
+    states = series.get(topics.SUPERVISOR_STATE, {"value": []})["value"]
+    summary["supervisor_states"] = list(dict.fromkeys(states))
+
+    def by_stamp(topic: str) -> dict[int, list[float]]:
+        entry = series.get(topic, {"stamp": [], "value": []})
+        return dict(zip(entry["stamp"], entry["value"], strict=True))
+
+    meas, sp, tg, wr = (
+        by_stamp(t)
+        for t in (
+            topics.PLATFORM_MEASURED,
+            topics.PLATFORM_SETPOINT,
+            topics.MODEL_TARGET,
+            topics.BALANCE_WRENCH,
+        )
+    )
+    common = sorted(set(meas) & set(sp) & set(wr) & set(tg))
+    signals: dict[str, np.ndarray] = {}
+    if len(common) < 2:
+        return summary, signals
+    t0 = common[0]
+    signals["t_s"] = (np.asarray(common, dtype=np.int64) - t0) * NS
+    signals["heave_m"] = np.array([meas[s][0] for s in common])
+    signals["pitch_rad"] = np.array([meas[s][1] for s in common])
+    signals["setpoint_heave_m"] = np.array([sp[s][0] for s in common])
+    signals["setpoint_pitch_rad"] = np.array([sp[s][1] for s in common])
+    signals["target_heave_m"] = np.array([tg[s][0] for s in common])
+    signals["target_pitch_rad"] = np.array([tg[s][1] for s in common])
+    signals["force_z_n"] = np.array([wr[s][0] for s in common])
+    signals["moment_x_nm"] = np.array([wr[s][1] for s in common])
+    if reference is not None:
+        from sim_core.simulation import hybrid_summary
+
+        columns = {
+            name: np.interp(signals["t_s"], reference["times_s"], reference[name])
+            for name in ("heave_m", "pitch_rad", "moment_x_nm")
+        }
+        for name, values in columns.items():
+            signals[f"reference_{name}"] = values
+        ref = SimpleNamespace(
+            columns=columns,
+            summary={
+                "peak_root_bending_moment_nm": float(np.max(np.abs(reference["moment_x_nm"])))
+            },
+        )
+        summary["j_metrics"] = hybrid_summary(signals["t_s"], signals, ref, period_s)
+    else:
+        summary["j_metrics"] = None
+    return summary, signals
+
+
+def plot(
+    signals: dict[str, np.ndarray], series: dict[str, Any], bag: Path, period_s: float
+) -> list[str]:
+    """motion.png, loads.png and timing.png in the bag directory; returns the file names."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written: list[str] = []
+    if signals:
+        t = signals["t_s"]
+        fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+        for ax, axis, unit in ((axes[0], "heave", "m"), (axes[1], "pitch", "rad")):
+            ax.plot(t, signals[f"target_{axis}_{unit}"], label="model target", lw=1)
+            ax.plot(t, signals[f"setpoint_{axis}_{unit}"], label="setpoint", lw=1)
+            ax.plot(t, signals[f"{axis}_{unit}"], label="measured", lw=1, ls="--")
+            if f"reference_{axis}_{unit}" in signals:
+                ax.plot(t, signals[f"reference_{axis}_{unit}"], label="free flight", lw=1, ls=":")
+            ax.set_ylabel(f"{axis} [{unit}]")
+            ax.grid(True)
+        axes[0].legend(loc="best", fontsize="small")
+        axes[1].set_xlabel("run time [s]")
+        fig.tight_layout()
+        fig.savefig(bag / "motion.png", dpi=100)
+        plt.close(fig)
+        fig, ax = plt.subplots(figsize=(9, 4))
+        ax.plot(t, signals["moment_x_nm"], label="balance Mx (hybrid)", lw=1)
+        if "reference_moment_x_nm" in signals:
+            ax.plot(t, signals["reference_moment_x_nm"], label="free flight Mx", lw=1, ls=":")
+        ax.set_xlabel("run time [s]")
+        ax.set_ylabel("root bending moment [N m]")
+        ax.grid(True)
+        ax.legend(loc="best", fontsize="small")
+        fig.tight_layout()
+        fig.savefig(bag / "loads.png", dpi=100)
+        plt.close(fig)
+        written += ["motion.png", "loads.png"]
+    measured = series.get(topics.PLATFORM_MEASURED)
+    if measured and len(measured["stamp"]) > 2:
+        dt_ms = np.diff(np.asarray(measured["stamp"], dtype=np.int64)) * NS * 1e3
+        fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+        axes[0].plot(dt_ms, lw=0.5)
+        axes[0].axhline(period_s * 1e3, color="k", lw=0.5)
+        axes[0].set_xlabel("cycle")
+        axes[0].set_ylabel("stamp interval [ms]")
+        setpoint = series.get(topics.PLATFORM_SETPOINT)
+        if setpoint and setpoint["publish"] and setpoint["publish"][0] is not None:
+            latency_us = (
+                (
+                    np.asarray(setpoint["publish"], dtype=np.int64)
+                    - np.asarray(setpoint["stamp"], dtype=np.int64)
+                )
+                * NS
+                * 1e6
+            )
+            axes[1].hist(latency_us, bins=60)
+            axes[1].set_xlabel("balance stamp to setpoint publish [us]")
+        fig.tight_layout()
+        fig.savefig(bag / "timing.png", dpi=100)
+        plt.close(fig)
+        written.append("timing.png")
+    return written
+
+
+def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
+    """Summary of a finished :class:`ros_nodes.launcher.Launch`: printed, summary.json, plots."""
+    from sim_core.run_config import run_config_text
+
+    bag = Path(run.bag)
+    try:
+        series = read_run(bag)
+    except Exception as error:
+        printer(f"cannot read the bag {bag}: {error}")
+        return None
+    period_s = run.config.loop.period_s
+    reference = reference_columns(run_config_text(run.config), run.duration_s)
+    summary, signals = summarize(series, period_s, run.options.clock, reference)
+    summary = {
+        "mode": run.options.mode,
+        "clock": run.options.clock,
+        "requested_duration_s": run.duration_s,
+        "wall_time_s": (
+            run.ended_wall - run.started_wall
+            if run.started_wall is not None and run.ended_wall is not None
+            else None
+        ),
+        "final_state": run.state,
+        "reason": run.reason,
+        "nodes": list(run.nodes),
+        "exit_codes": run.exit_codes,
+        "bag": str(bag),
+        "bag_finalised": is_finished(bag),
+        **summary,
+    }
+    summary["plots"] = plot(signals, series, bag, period_s)
+    (bag / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    printer(format_summary(summary))
+    return summary
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    lines = [
+        f"run: {summary['mode']} on the {summary['clock']} clock, ended {summary['final_state']}"
+        + (f" ({summary['reason']})" if summary.get("reason") else ""),
+    ]
+    if "cycles" in summary:
+        rate = summary["achieved_loop_rate_hz"]
+        lines.append(
+            f"  {summary['cycles']} cycles, {summary['run_time_s']:.3f} s of run time"
+            + (f", wall {summary['wall_time_s']:.1f} s" if summary.get("wall_time_s") else "")
+        )
+        lines.append(
+            f"  loop rate {rate:.1f} Hz (target {summary['loop_rate_hz']:.0f} Hz), "
+            f"lost cycles {summary['lost_cycles']}, jitter std "
+            f"{summary['jitter']['std_us']:.1f} us, p99 {summary['jitter']['p99_abs_us']:.1f} us, "
+            f"max interval {summary['jitter']['max_interval_ms']:.2f} ms"
+        )
+        latency = summary.get("latency_balance_stamp_to_setpoint_publish")
+        if latency:
+            lines.append(
+                f"  latency balance stamp -> setpoint publish: p50 {latency['p50_us']:.0f} us, "
+                f"p99 {latency['p99_us']:.0f} us, max {latency['max_us']:.0f} us"
+            )
+        j = summary.get("j_metrics")
+        if j:
+            for name in ("heave_m", "pitch_rad", "moment_x_nm"):
+                c = j[f"vs_freeflight_{name}"]
+                lines.append(
+                    f"  vs free flight {name}: normalised RMS error "
+                    f"{c['normalized_rms_error']:.3g}, peak error {c['peak_error']:.3g}"
+                )
+            lines.append(
+                f"  peak root bending moment {j['peak_root_bending_moment_nm']:.4g} N m "
+                f"(free flight {j['freeflight_peak_root_bending_moment_nm']:.4g} N m)"
+            )
+    lines.append(
+        f"  bag: {summary['bag']} ({'finalised' if summary['bag_finalised'] else 'NOT finalised'})"
+        ", summary.json and plots beside it"
+    )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description="internal: free-flight reference for a run")
+    parser.add_argument("--reference", nargs=3, metavar=("CONFIG", "DURATION_S", "OUT_NPZ"))
+    args = parser.parse_args(argv)
+    if args.reference:
+        config, duration, out = args.reference
+        _write_reference(config, float(duration), out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
