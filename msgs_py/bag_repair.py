@@ -27,28 +27,18 @@ not MCAP, a broken header, or damaged with no readable message), raised as
 
 from __future__ import annotations
 
-import io
 import os
 import shutil
-import struct
-import zlib
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
-import lz4.frame
 import yaml
-import zstandard
-from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile
-from mcap.opcode import Opcode
 from mcap.records import (
     Attachment,
     Channel,
-    Chunk,
     ChunkIndex,
-    Footer,
     Header,
     Message,
     MessageIndex,
@@ -59,22 +49,13 @@ from mcap.records import (
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
-from msgs_py import bag, schemas
+from msgs_py import bag, mcap_scan, schemas
 from sim_core.errors import DataError
 
 INTACT: Final = "intact"
 DAMAGED: Final = "damaged"
 UNREADABLE: Final = "unreadable"
 EXIT_CODES: Final = {INTACT: 0, DAMAGED: 1, UNREADABLE: 3}
-
-_MAGIC: Final = b"\x89MCAP0\r\n"
-_RECORD_HEADER: Final = 9
-_KNOWN_OPCODES: Final = frozenset(int(op) for op in Opcode)
-_CHUNK_FIXED: Final = 8 + 8 + 8 + 4 + 4  # start, end, uncompressed size, crc, compression length
-
-
-class _Corrupt(Exception):
-    """A record that is framed correctly but whose contents are wrong."""
 
 
 @dataclass
@@ -231,207 +212,6 @@ class BagReport:
         return "\n".join(lines)
 
 
-# --- the record walk ------------------------------------------------------------------------------
-
-
-@dataclass
-class _Item:
-    """One event of the walk: a readable record, or a damaged stretch."""
-
-    kind: str  # "record", "chunk", "corrupt", "truncated", "footer"
-    offset: int
-    record: Any = None
-    in_summary: bool = False
-    reason: str = ""
-
-
-def _stream(body: bytes | memoryview) -> ReadDataStream:
-    return ReadDataStream(io.BytesIO(bytes(body)))
-
-
-def _parse(opcode: int, body: memoryview) -> Any:
-    """The record object of a framed record body; _Corrupt if its fields do not fit."""
-    parsers: dict[int, Any] = {
-        Opcode.HEADER: Header.read,
-        Opcode.FOOTER: Footer.read,
-        Opcode.SCHEMA: Schema.read,
-        Opcode.CHANNEL: Channel.read,
-        Opcode.MESSAGE_INDEX: MessageIndex.read,
-        Opcode.METADATA: Metadata.read,
-        Opcode.STATISTICS: Statistics.read,
-        Opcode.CHUNK_INDEX: ChunkIndex.read,
-    }
-    try:
-        if opcode == Opcode.MESSAGE:
-            return Message.read(_stream(body), len(body))
-        if opcode == Opcode.ATTACHMENT:
-            if len(body) < 4 or zlib.crc32(body[:-4]) != struct.unpack("<I", body[-4:])[0]:
-                raise _Corrupt("attachment CRC mismatch")
-            return Attachment.read(_stream(body))
-        parser = parsers.get(opcode)
-        return parser(_stream(body)) if parser is not None else None
-    except (EndOfFile, struct.error, UnicodeDecodeError, ValueError) as error:
-        raise _Corrupt(f"malformed {Opcode(opcode).name.lower()} record: {error!r}") from None
-
-
-def _chunk_records(body: memoryview) -> tuple[Chunk, list[Any]]:
-    """Decompress and CRC-check a chunk; its schema, channel and message records."""
-    try:
-        chunk = Chunk.read(_stream(body))
-    except (EndOfFile, struct.error, UnicodeDecodeError) as error:
-        raise _Corrupt(f"malformed chunk record: {error!r}") from None
-    try:
-        if chunk.compression == "zstd":
-            data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
-        elif chunk.compression == "lz4":
-            data = lz4.frame.decompress(chunk.data)
-        elif chunk.compression == "":
-            data = chunk.data
-        else:
-            raise _Corrupt(f"unknown chunk compression {chunk.compression!r}")
-    except (zstandard.ZstdError, RuntimeError, ValueError) as error:
-        raise _Corrupt(f"cannot decompress ({chunk.compression}): {error}") from None
-    if len(data) != chunk.uncompressed_size:
-        raise _Corrupt(
-            f"uncompressed size {len(data)} bytes, the chunk says {chunk.uncompressed_size}"
-        )
-    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
-        raise _Corrupt(
-            f"CRC mismatch (stored {chunk.uncompressed_crc:#010x}, computed "
-            f"{zlib.crc32(data):#010x})"
-        )
-    view = memoryview(data)
-    records = []
-    position = 0
-    while position < len(view):
-        if position + _RECORD_HEADER > len(view):
-            raise _Corrupt(f"incomplete record header inside the chunk at byte {position}")
-        opcode, length = struct.unpack_from("<BQ", view, position)
-        end = position + _RECORD_HEADER + length
-        if end > len(view):
-            raise _Corrupt(f"record inside the chunk at byte {position} runs past its end")
-        if opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE):
-            records.append(_parse(opcode, view[position + _RECORD_HEADER : end]))
-        position = end
-    return chunk, records
-
-
-def _plausible_chunk(view: memoryview, offset: int) -> bool:
-    """Whether an intact chunk record starts at ``offset`` (framing, then decompression and CRC)."""
-    size = len(view)
-    if offset + _RECORD_HEADER + _CHUNK_FIXED > size or view[offset] != Opcode.CHUNK:
-        return False
-    (length,) = struct.unpack_from("<Q", view, offset + 1)
-    body = offset + _RECORD_HEADER
-    if body + length > size or length < _CHUNK_FIXED + 8:
-        return False
-    (compression_length,) = struct.unpack_from("<I", view, body + 28)
-    if compression_length > 8 or _CHUNK_FIXED + compression_length + 8 > length:
-        return False
-    (data_length,) = struct.unpack_from("<Q", view, body + _CHUNK_FIXED + compression_length)
-    if _CHUNK_FIXED + compression_length + 8 + data_length != length:
-        return False
-    try:
-        _chunk_records(view[body : body + length])
-    except _Corrupt:
-        return False
-    return True
-
-
-def _resync(view: memoryview, start: int) -> int | None:
-    """Offset of the next intact chunk at or after ``start``, if any."""
-    data: Any = view.obj  # the file's bytes
-    position = start
-    while True:
-        position = data.find(bytes([Opcode.CHUNK]), position)
-        if position < 0:
-            return None
-        if _plausible_chunk(view, position):
-            return position
-        position += 1
-
-
-def _walk(view: memoryview) -> Iterator[_Item]:
-    """The records of an MCAP file (magic already checked), with damage reported in place."""
-    size = len(view)
-    position = len(_MAGIC)
-    in_summary = False
-    summary_start = None
-    while position < size:
-        if position + _RECORD_HEADER > size:
-            yield _Item("truncated", position)
-            return
-        opcode, length = struct.unpack_from("<BQ", view, position)
-        end = position + _RECORD_HEADER + length
-        if opcode not in _KNOWN_OPCODES or end > size:
-            following = _resync(view, position + 1)
-            if following is None:
-                if opcode in _KNOWN_OPCODES:
-                    yield _Item("truncated", position)
-                else:
-                    yield _Item(
-                        "corrupt",
-                        position,
-                        reason=f"unknown record opcode {opcode:#04x}; nothing readable after it",
-                    )
-                return
-            broken = "opcode" if opcode not in _KNOWN_OPCODES else "length"
-            yield _Item(
-                "corrupt",
-                position,
-                reason=f"record framing broken ({broken} {opcode:#04x}/{length}); "
-                f"{following - position} bytes skipped to the next intact chunk",
-            )
-            position = following
-            continue
-        body = view[position + _RECORD_HEADER : end]
-        if opcode == Opcode.DATA_END:
-            in_summary = True
-            summary_start = end
-        elif opcode == Opcode.CHUNK:
-            try:
-                chunk, records = _chunk_records(body)
-            except _Corrupt as error:
-                yield _Item("corrupt", position, reason=f"chunk: {error}")
-            else:
-                yield _Item("chunk", position, chunk)
-                for record in records:
-                    yield _Item("record", position, record)
-        elif opcode == Opcode.FOOTER:
-            try:
-                footer = _parse(opcode, body)
-            except _Corrupt as error:
-                yield _Item("corrupt", position, reason=str(error))
-                return
-            closed = view[end:].tobytes() == _MAGIC
-            summary_ok = closed and _summary_crc_ok(view, footer, position, summary_start)
-            yield _Item("footer", position, footer, reason="ok" if summary_ok else "")
-            if not closed:
-                yield _Item("corrupt", end, reason="bytes after the footer are not the MCAP magic")
-            return
-        else:
-            try:
-                record = _parse(opcode, body)
-            except _Corrupt as error:
-                yield _Item("corrupt", position, reason=str(error))
-            else:
-                if record is not None:
-                    yield _Item("record", position, record, in_summary=in_summary)
-        position = end
-
-
-def _summary_crc_ok(
-    view: memoryview, footer: Footer, footer_offset: int, summary_start: int | None
-) -> bool:
-    if footer.summary_crc == 0:
-        return True
-    start = footer.summary_start or footer_offset
-    if summary_start is not None and footer.summary_start and footer.summary_start != summary_start:
-        return False
-    crc = zlib.crc32(view[start : footer_offset + _RECORD_HEADER + 16])
-    return crc == footer.summary_crc
-
-
 # --- check ----------------------------------------------------------------------------------------
 
 
@@ -443,8 +223,8 @@ def _open(path: Path) -> tuple[Path, bytes]:
     try:
         with file.open("rb") as stream:
             size = os.fstat(stream.fileno()).st_size
-            head = stream.read(len(_MAGIC))
-            if len(head) < len(_MAGIC) or head != _MAGIC:
+            head = stream.read(len(mcap_scan.MAGIC))
+            if len(head) < len(mcap_scan.MAGIC) or head != mcap_scan.MAGIC:
                 what = "an empty file" if size == 0 else "not an MCAP file (bad magic)"
                 raise DataError(f"bag {path}: {file} is {what}; nothing can be recovered")
             stream.seek(0)
@@ -476,7 +256,7 @@ def _check(path: Path, file: Path, view: memoryview) -> BagReport:
     last_chunk_problem: ChunkProblem | None = None
     seen_header = False
     try:
-        for item in _walk(view):
+        for item in mcap_scan.walk(view):
             if not seen_header:
                 if not (item.kind == "record" and isinstance(item.record, Header)):
                     raise DataError(
@@ -748,7 +528,7 @@ def _write_copy(report: BagReport, view: memoryview, mcap_path: Path) -> None:
                 schema_ids[schema.id] if schema is not None else 0,
                 dict(channel.metadata),
             )
-        for item in _walk(view):
+        for item in mcap_scan.walk(view):
             if item.kind != "record" or item.in_summary:
                 continue
             record = item.record
