@@ -18,6 +18,7 @@ the smoothness rows included.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
 from dataclasses import dataclass
@@ -37,6 +38,16 @@ from sim_core.structure.fit.parametrisation import (
 from sim_core.structure.fit.targets import Targets
 
 UNDETERMINED_SINGULAR_VALUE = 1.0
+
+
+def _blas_single_thread() -> contextlib.AbstractContextManager[object]:
+    """One BLAS thread while fitting, if ``threadpoolctl`` is installed: the matrices are a few
+    hundred rows, where threads only add overhead and, on a shared machine, contention."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 @dataclass(frozen=True)
@@ -194,6 +205,18 @@ def fit_beam(
 ) -> FitResult:
     """Identify the beam of parametrisation ``params`` (started from ``initial``, optionally
     scaled by ``initial_scale``) that best matches ``targets`` without the ``holdout`` ids."""
+    with _blas_single_thread():
+        return _fit_beam(targets, params, initial, holdout=holdout, initial_scale=initial_scale)
+
+
+def _fit_beam(
+    targets: Targets,
+    params: FitParamsConfig,
+    initial: BeamConfig,
+    *,
+    holdout: tuple[str, ...],
+    initial_scale: float,
+) -> FitResult:
     start = time.perf_counter()
     if initial_scale != 1.0:
         initial = scale_initial(initial, initial_scale)
