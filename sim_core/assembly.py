@@ -285,6 +285,17 @@ def clamped_wing(parts: Parts) -> StateSpace:
     )
 
 
+def instantaneous_wing_mass(parts: Parts) -> FloatArray:
+    """The part of the wing's root reaction that follows the root acceleration instantly: the
+    rigid-body mass less the retained modes' share (the residual mass), plus the apparent mass,
+    i.e. minus the platform-mounted wing's feedthrough from (heave, pitch) acceleration to
+    (F_z, M_y). This is the inertia a delayed loop cannot carry through the balance."""
+    wing = platform_wing(parts)
+    rows = wing.output_index(ROOT_LOADS)
+    cols = wing.input_index(ACCELERATIONS)
+    return -wing.d[np.ix_(rows, cols)]
+
+
 def numerical_substructure(parts: Parts, *, inertia_compensation: bool | None = None) -> StateSpace:
     """Cut 3: the rest of the aircraft and its tail, driven by the measured root loads."""
     comp = (
@@ -293,7 +304,7 @@ def numerical_substructure(parts: Parts, *, inertia_compensation: bool | None = 
         else inertia_compensation
     )
     tail = parts.tail
-    m_c = parts.wing_rigid_mass if comp else np.zeros((2, 2))
+    m_c = instantaneous_wing_mass(parts) if comp else np.zeros((2, 2))
     m_inv = np.linalg.inv(parts.rest.mass_matrix() + m_c)
     # q'' = m_inv (K_t q + C_t q' + E_t eps + G_t w_t + W + M_c q''_meas)
     a = np.zeros((5, 5))

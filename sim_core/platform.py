@@ -9,9 +9,13 @@ benchmark: each axis (``heave`` in m, positive up; ``pitch`` in rad, positive no
 
        x'' = omega_n^2 (x_c - x) + 2 zeta omega_n (k_v v_c - v) + k_a a_c
 
-   with velocity and acceleration feedforward gains ``k_v``, ``k_a`` (0 by default: a pure
-   position servo, whose step response is the classical one). It is discretised exactly
-   (zero-order hold on the three inputs, ``scipy.signal.cont2discrete``) once, at configure time;
+   with velocity and acceleration feedforward gains ``k_v``, ``k_a`` (1 by default, as motion
+   drives are tuned; 0 gives a pure position servo, whose step response is the classical one).
+   Within a period the drive ramps linearly from the previously applied command to the new one
+   (``command_interpolation: linear``, what interpolating drives do) or steps to it (``hold``);
+   either is discretised exactly once, at configure time. Stepping makes the acceleration jump
+   at every sample, inconsistent with the sampled position and velocity: fed back through the
+   balance, that inconsistency destabilises the hybrid loop;
 3. actuator saturation: if the exact step needs a mean acceleration beyond ``max_acceleration``
    the step is integrated at the saturated acceleration instead; then the velocity is clipped to
    ``max_velocity`` and the position to the stroke (a hard end stop: the velocity into the stop is
@@ -38,7 +42,10 @@ they are defaults, not measurements of a particular machine):
 - servo 40 Hz, zeta = 0.7: closed-loop position bandwidth of small electric hexapods is a few tens
   of Hz; 40 Hz is about ten times the first wing bending mode (4.2 Hz), so the servo phase lag there
   is about 8 deg;
-- delay 2 ms = 2 periods at 1 kHz: one period of fieldbus transport plus one of drive update;
+- delay 1 ms = 1 period at 1 kHz: one period of fieldbus transport (the drive's own cycle is
+  within the interpolation). With the thesis wing the loop stays stable up to about 2 ms of
+  total transport delay (``hybrid-tunnel simulate hybrid`` reports the margin), so this is a
+  requirement on the real platform, not only a default;
 - noise 1 um and 10 urad (position), 1 mm/s and 1 mrad/s (velocity), 0.02 m/s^2 and 0.05 rad/s^2
   (acceleration); quantization 0.1 um and 1 urad (encoder resolution); seed 0.
 """
@@ -52,6 +59,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 from scipy.signal import cont2discrete
 
@@ -109,13 +117,19 @@ class ServoAxisConfig(Validated):
     )
     damping_ratio: float = param(0.7, description="servo damping ratio zeta", gt=0)
     velocity_feedforward: float = param(
-        0.0, description="velocity feedforward gain k_v", ge=0, le=1
+        1.0, description="velocity feedforward gain k_v", ge=0, le=1
     )
     acceleration_feedforward: float = param(
-        0.0, description="acceleration feedforward gain k_a", ge=0, le=1
+        1.0, description="acceleration feedforward gain k_a", ge=0, le=1
     )
     delay_s: float = param(
-        0.002, description="pure delay on the command (a whole number of periods)", unit="s", ge=0
+        0.001, description="pure delay on the command (a whole number of periods)", unit="s", ge=0
+    )
+    command_interpolation: Literal["linear", "hold"] = param(
+        "linear",
+        description="how the drive applies a new command over the period: 'linear' ramps from "
+        "the previous command (what interpolating drives do; keeps the acceleration continuous), "
+        "'hold' steps to it",
     )
     position_noise_std: float = param(
         1e-6, description="std of the position measurement noise", unit=_AXIS_UNIT, ge=0
@@ -224,6 +238,29 @@ class PlatformMeasurement:
         self.status = PlatformStatus.OK
 
 
+def servo_foh(
+    servo: ServoAxisConfig, period_s: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Exact discretization ``(Ad, G0, G1)`` for a command ramping linearly over the period from
+    ``c0`` to ``c1``: ``x+ = Ad x + G0 c0 + G1 (c1 - c0)``; state ``(x, v)``, input (x_c, v_c, a_c).
+    """
+    wn = 2.0 * math.pi * servo.natural_frequency_hz
+    z = servo.damping_ratio
+    a = np.array([[0.0, 1.0], [-(wn**2), -2.0 * z * wn]])
+    b = np.array(
+        [
+            [0.0, 0.0, 0.0],
+            [wn**2, 2.0 * z * wn * servo.velocity_feedforward, servo.acceleration_feedforward],
+        ]
+    )
+    block = np.zeros((8, 8))
+    block[0:2, 0:2] = a * period_s
+    block[0:2, 2:5] = b * period_s
+    block[2:5, 5:8] = np.eye(3)
+    expm = scipy.linalg.expm(block)
+    return expm[0:2, 0:2], expm[0:2, 2:5], expm[0:2, 5:8]
+
+
 def servo_discretization(
     servo: ServoAxisConfig, period_s: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -257,9 +294,16 @@ class _Axis:
         self.c_v = 2.0 * servo.damping_ratio * wn
         self.kv = servo.velocity_feedforward
         self.ka = servo.acceleration_feedforward
-        ad, bd = servo_discretization(servo, period_s)
+        self.linear = servo.command_interpolation == "linear"
+        if self.linear:
+            ad, g0, g1 = servo_foh(servo, period_s)
+            bd, b1 = g0 - g1, g1  # x+ = Ad x + (G0 - G1) c_prev + G1 c_now
+        else:
+            ad, bd = servo_discretization(servo, period_s)
+            b1 = np.zeros((2, 3))
         self.ad = tuple(tuple(float(x) for x in row) for row in ad)
         self.bd = tuple(tuple(float(x) for x in row) for row in bd)
+        self.b1 = tuple(tuple(float(x) for x in row) for row in b1)
         self.limits = limits
         self.noise_std = (
             servo.position_noise_std,
@@ -270,10 +314,12 @@ class _Axis:
         self.x = 0.0
         self.v = 0.0
         self.last_command = (0.0, 0.0, 0.0)
+        self.applied = (0.0, 0.0, 0.0)
 
     def reset(self, position: float) -> None:
         self.x = position
         self.v = 0.0
+        self.applied = (position, 0.0, 0.0)
         self.buffer[:, 0] = position
         self.buffer[:, 1:] = 0.0
         self.head = 0
@@ -304,8 +350,17 @@ class _Axis:
             (a00, a01), (a10, a11) = self.ad
             (b00, b01, b02), (b10, b11, b12) = self.bd
             x0, v0 = self.x, self.v
-            x = a00 * x0 + a01 * v0 + b00 * xd + b01 * vd + b02 * ad_
-            v = a10 * x0 + a11 * v0 + b10 * xd + b11 * vd + b12 * ad_
+            if self.linear:  # the command ramps from the previously applied one
+                (c00, c01, c02), (c10, c11, c12) = self.b1
+                xp, vp, ap = self.applied
+                x = a00 * x0 + a01 * v0 + b00 * xp + b01 * vp + b02 * ap
+                x += c00 * xd + c01 * vd + c02 * ad_
+                v = a10 * x0 + a11 * v0 + b10 * xp + b11 * vp + b12 * ap
+                v += c10 * xd + c11 * vd + c12 * ad_
+            else:
+                x = a00 * x0 + a01 * v0 + b00 * xd + b01 * vd + b02 * ad_
+                v = a10 * x0 + a11 * v0 + b10 * xd + b11 * vd + b12 * ad_
+            self.applied = (xd, vd, ad_)
             a = self.wn2 * (xd - x) + self.c_v * (self.kv * vd - v) + self.ka * ad_
             saturated = False
             dt = self.dt

@@ -226,6 +226,9 @@ class _Axis:
         self.retry_scale = config.retry_limit_scale
         self.otg = Ruckig(1, self.dt)
         self.inp = InputParameter(1)
+        # A target is the state wanted one period ahead: reach it at t + dt, not earlier (an
+        # earlier arrival would extrapolate past it), unless the limits need longer.
+        self.inp.minimum_duration = self.dt
         self._set_plan_limits(1.0)
         self.scratch = Trajectory(1)
         self.committed = Trajectory(1)

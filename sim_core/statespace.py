@@ -112,27 +112,51 @@ def _index(names: Sequence[str], name: str, label: str) -> int:
         raise ModelError(f"no {label} named {name!r}; have {', '.join(names)}") from None
 
 
-def discretize(model: StateSpace, period_s: float) -> StateSpace:
-    """Zero-order-hold discretisation at ``period_s`` (exact for piecewise-constant inputs)."""
+def discretize(model: StateSpace, period_s: float, method: str = "zoh") -> StateSpace:
+    r"""Discretise at ``period_s``: ``"zoh"`` holds each input over the period (exact for
+    piecewise-constant inputs); ``"foh"`` interpolates inputs linearly between samples (exact for
+    piecewise-linear inputs; Franklin, Powell and Workman, *Digital Control*, sec. 6.3.2), in the
+    state :math:`\xi_k = x_k - \Gamma_1 u_k` so that the model keeps the form
+    :math:`\xi_{k+1} = \Phi\xi_k + (\Gamma_0 + \Phi\Gamma_1 - \Gamma_1) u_k`,
+    :math:`y_k = C\xi_k + (D + C\Gamma_1) u_k`, with
+    :math:`\Gamma_0 = \int_0^T e^{As} ds\, B` and :math:`\Gamma_1 = \frac1T \int_0^T e^{As}
+    (T - s)\, ds\, B`.
+    """
     if model.period_s is not None:
         raise ModelError(f"model is already discrete (period {model.period_s} s)")
     if not (np.isfinite(period_s) and period_s > 0):
         raise ModelError(f"period_s = {period_s!r}: expected a finite number > 0 (s)")
+    if method not in ("zoh", "foh"):
+        raise ModelError(f"method = {method!r}: expected 'zoh' or 'foh'")
     n, m = model.b.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n] = model.a * period_s
-    block[:n, n:] = model.b * period_s
-    expm = scipy.linalg.expm(block)
+    t = float(period_s)
+    if method == "zoh":
+        block = np.zeros((n + m, n + m))
+        block[:n, :n] = model.a * t
+        block[:n, n:] = model.b * t
+        expm = scipy.linalg.expm(block)
+        a_d, b_d, c_d, d_d = expm[:n, :n], expm[:n, n:], model.c.copy(), model.d.copy()
+    else:
+        block = np.zeros((n + 2 * m, n + 2 * m))
+        block[:n, :n] = model.a * t
+        block[:n, n : n + m] = model.b * t
+        block[n : n + m, n + m :] = np.eye(m)
+        expm = scipy.linalg.expm(block)
+        phi, gamma0, gamma1 = expm[:n, :n], expm[:n, n : n + m], expm[:n, n + m :]
+        a_d = phi
+        b_d = gamma0 + phi @ gamma1 - gamma1
+        c_d = model.c.copy()
+        d_d = model.d + model.c @ gamma1
     return StateSpace(
-        expm[:n, :n],
-        expm[:n, n:],
-        model.c.copy(),
-        model.d.copy(),
+        a_d,
+        b_d,
+        c_d,
+        d_d,
         model.input_names,
         model.output_names,
         model.state_names,
-        float(period_s),
-        dict(model.metadata),
+        t,
+        {**model.metadata, "discretization": method},
     )
 
 
@@ -297,3 +321,49 @@ def connect(
     b_cl = b @ (p @ dy + q)
     rows = [_index(out_names, name, "output") for name in outputs]
     return StateSpace(a_cl, b_cl, cy[rows], dy[rows], tuple(inputs), tuple(outputs), tuple(states))
+
+
+def predictive_foh(
+    model: StateSpace, period_s: float, extrapolation: ArrayLike = 1.0, horizon_steps: int = 1
+) -> StateSpace:
+    r"""Outputs ``horizon_steps`` periods ahead with extrapolated inputs: a causal predictor for
+    loops that act h periods after they measure (one for the measure-then-act order of a tick,
+    plus any known transport delay of the actuator).
+
+    With the FOH model of :func:`discretize` (state :math:`\xi`, exact for piecewise-linear
+    inputs), :math:`\xi_{k+h} = \Phi^h\xi_k + \sum_{j<h}\Phi^{h-1-j}B'\hat u_{k+j}` and
+    :math:`y_{k+h} = C\xi_{k+h} + D'\hat u_{k+h}`, with the inputs extrapolated linearly from
+    the last two samples, :math:`\hat u_{k+j} = u_k + j\alpha(u_k - u_{k-1})` (``extrapolation``
+    :math:`\alpha` per output row: 1 linear, 0 held). The previous input joins the state:
+    states :math:`(\xi, u_{k-1})`.
+    """
+    if horizon_steps < 1:
+        raise ModelError(f"horizon_steps = {horizon_steps!r}: expected an integer >= 1")
+    foh = discretize(model, period_s, method="foh")
+    n, m = foh.b.shape
+    p = foh.d.shape[0]
+    alpha = np.broadcast_to(np.asarray(extrapolation, dtype=float), (p,))[:, None]
+    h = horizon_steps
+    powers = [np.eye(n)]
+    for _ in range(h):
+        powers.append(foh.a @ powers[-1])
+    # xi_{k+h} = Phi^h xi + sum_j Phi^(h-1-j) B' (u + j alpha (u - u_prev))
+    held = sum(powers[h - 1 - j] @ foh.b for j in range(h))
+    ramp = sum(j * (powers[h - 1 - j] @ foh.b) for j in range(h))
+    c_state = foh.c @ powers[h]
+    c_prev = -alpha * (foh.c @ ramp) - alpha * h * foh.d
+    d_now = foh.c @ held + alpha * (foh.c @ ramp) + (1.0 + alpha * h) * foh.d
+    a = np.zeros((n + m, n + m))
+    a[:n, :n] = foh.a
+    b = np.vstack([foh.b, np.eye(m)])
+    return StateSpace(
+        a,
+        b,
+        np.hstack([c_state, c_prev]),
+        d_now,
+        foh.input_names,
+        foh.output_names,
+        (*foh.state_names, *(f"previous.{u}" for u in foh.input_names)),
+        foh.period_s,
+        {**foh.metadata, "outputs": f"{h} period(s) ahead, inputs extrapolated"},
+    )

@@ -29,6 +29,7 @@ DT = 0.001
 def _quiet_servo(**changes: float | str) -> ServoAxisConfig:
     """Default servo without noise, quantization or delay, with ``changes`` applied."""
     base: dict[str, float | str] = {
+        "command_interpolation": "hold",  # a true step command, as the analytic responses assume
         "delay_s": 0.0,
         "position_noise_std": 0.0,
         "velocity_noise_std": 0.0,
@@ -229,3 +230,27 @@ def test_nonfinite_command_holds_last_finite_command() -> None:
     assert m.status is PlatformStatus.NONFINITE_COMMAND
     assert np.all(np.isfinite(m.position)) and np.all(np.isfinite(m.velocity))
     np.testing.assert_array_equal(m.position, [0.01, 0.02])
+
+
+def test_linear_command_interpolation_tracks_a_ramp_exactly_with_feedforward() -> None:
+    # With k_v = k_a = 1 the tracking error obeys e'' + 2 zeta wn e' + wn^2 e = 0 for a command
+    # ramping inside each period, so after the start transient (e^(-zeta wn t) ~ 1e-15 after
+    # 0.2 s at 40 Hz) a constant-velocity ramp is followed exactly; holding each command over
+    # the period instead leaves a periodic error of the order of v dt.
+    n, speed = 400, 0.05
+    t = (np.arange(n) + 1) * DT
+    pos = np.column_stack([speed * t, -speed * t])
+    vel = np.column_stack([np.full(n, speed), np.full(n, -speed)])
+    errors = {}
+    for mode in ("linear", "hold"):
+        servo = _quiet_servo(
+            command_interpolation=mode, velocity_feedforward=1.0, acceleration_feedforward=1.0
+        )
+        platform = Platform(PlatformConfig(heave_servo=servo, pitch_servo=servo))
+        p, v, _, _ = _run(platform, pos, vel, np.zeros((n, 2)))
+        errors[mode] = (
+            np.max(np.abs(p[-100:] - pos[-100:])),
+            np.max(np.abs(v[-100:] - vel[-100:])),
+        )
+    assert errors["linear"][0] < 1e-12 and errors["linear"][1] < 1e-10, errors
+    assert errors["hold"][0] > 1e-6, errors

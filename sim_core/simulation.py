@@ -1,0 +1,246 @@
+"""Offline runs of the model family: free flight, clamped wing, and the whole hybrid loop.
+
+All three use the discrete models at the loop period and the same per-tick kernels as the ROS
+nodes (:mod:`sim_core.loop`); the hybrid emulation runs the tick order documented there. Results
+are plain arrays plus a JSON-ready summary; writing files is the caller's business.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim_core import metrics
+from sim_core.assembly import (
+    ACCELERATIONS,
+    MOTION,
+    RATES,
+    TIP,
+    WRENCH,
+    Parts,
+    build_parts,
+    check_step,
+    clamped_wing,
+    free_flight,
+)
+from sim_core.errors import ConfigError
+from sim_core.gusts import TURBULENCE_KINDS, GustField
+from sim_core.loop import KernelStatus, LoadSourceKernel, ModelKernel
+from sim_core.platform import Platform
+from sim_core.run_config import RunConfig
+from sim_core.setpoints import SetpointConfig, SetpointGenerator
+from sim_core.statespace import discretize, simulate
+
+FloatArray = NDArray[np.float64]
+Progress = Callable[[int, int], None]
+
+
+@dataclass
+class RunResult:
+    """Time histories (``columns``: name -> array, SI units in the names) and a summary."""
+
+    kind: str
+    times_s: FloatArray
+    columns: dict[str, FloatArray]
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+def _check_run(config: RunConfig, parts: Parts) -> None:
+    check_step(parts, config.loop.period_s)
+    gust = config.gust
+    if gust.kind == "one_minus_cosine":
+        end = gust.start_s + 2 * gust.gradient_m / config.flight.speed_m_s
+        if end > config.loop.duration_s:
+            raise ConfigError(
+                f"gust: the 1-cosine gust ends at {end:.3f} s (start_s + 2 H / V), after the run's "
+                f"loop.duration_s = {config.loop.duration_s:g} s; expected a longer run or a "
+                "shorter gust"
+            )
+    elif gust.start_s >= config.loop.duration_s:
+        raise ConfigError(
+            f"gust.start_s = {gust.start_s!r}: expected a start before the end of the run "
+            f"(loop.duration_s = {config.loop.duration_s:g} s)"
+        )
+    if gust.kind in TURBULENCE_KINDS and gust.sample_period_s > config.loop.period_s * 1.0001:
+        raise ConfigError(
+            f"gust.sample_period_s = {gust.sample_period_s!r}: expected at most the loop period "
+            f"{config.loop.period_s:g} s"
+        )
+
+
+def _times(config: RunConfig) -> FloatArray:
+    return np.arange(config.n_steps, dtype=np.float64) * config.loop.period_s
+
+
+def _gusts(config: RunConfig, parts: Parts, times: FloatArray) -> tuple[FloatArray, FloatArray]:
+    field_ = GustField(config.gust, config.flight.speed_m_s)
+    return field_.sample(times), field_.sample(times, parts.tail.gust_offset_m)
+
+
+def _envelope(signal: FloatArray, dt: float) -> dict[str, float]:
+    env = metrics.envelope(signal, dt)
+    return {
+        "max_abs": env.peak,
+        "max_abs_rate": env.peak_rate,
+        "max_abs_acceleration": env.peak_second_derivative,
+        "max_abs_jerk": env.peak_jerk,
+    }
+
+
+def simulate_freeflight(config: RunConfig, parts: Parts | None = None) -> RunResult:
+    """The free-flying aircraft in the gust: the reference of every hybrid run."""
+    parts = parts or build_parts(config)
+    _check_run(config, parts)
+    times = _times(config)
+    w_wing, w_tail = _gusts(config, parts, times)
+    model = discretize(free_flight(parts), config.loop.period_s, method="foh")
+    out = simulate(model, np.column_stack([w_wing, w_tail]))
+    columns = {"gust_wing_m_s": w_wing, "gust_tail_m_s": w_tail}
+    columns.update({name: out[:, i] for i, name in enumerate(model.output_names)})
+    dt = config.loop.period_s
+    summary = {
+        "peak_heave_m": float(np.max(np.abs(columns["heave_m"]))),
+        "peak_pitch_rad": float(np.max(np.abs(columns["pitch_rad"]))),
+        "peak_root_bending_moment_nm": float(np.max(np.abs(columns["moment_x_nm"]))),
+        "peak_tip_deflection_m": float(np.max(np.abs(columns["tip_uz_m"]))),
+        "platform_envelope": {
+            "heave_m": _envelope(columns["heave_m"], dt),
+            "pitch_rad": _envelope(columns["pitch_rad"], dt),
+        },
+    }
+    return RunResult("freeflight", times, columns, summary)
+
+
+def simulate_clamped(config: RunConfig, parts: Parts | None = None) -> RunResult:
+    """The clamped wing in the gust (the classical tunnel test), compared with free flight."""
+    parts = parts or build_parts(config)
+    _check_run(config, parts)
+    times = _times(config)
+    w_wing, _ = _gusts(config, parts, times)
+    model = discretize(clamped_wing(parts), config.loop.period_s, method="foh")
+    out = simulate(model, w_wing[:, None])
+    columns = {"gust_wing_m_s": w_wing}
+    columns.update({name: out[:, i] for i, name in enumerate(model.output_names)})
+    reference = simulate_freeflight(config, parts)
+    peak = float(np.max(np.abs(columns["moment_x_nm"])))
+    peak_ff = reference.summary["peak_root_bending_moment_nm"]
+    summary = {
+        "peak_root_bending_moment_nm": peak,
+        "peak_tip_deflection_m": float(np.max(np.abs(columns["tip_uz_m"]))),
+        "freeflight_peak_root_bending_moment_nm": peak_ff,
+        "root_bending_moment_overestimate": metrics.peak_overestimate(
+            columns["moment_x_nm"], reference.columns["moment_x_nm"]
+        ),
+    }
+    return RunResult("clamped", times, columns, summary)
+
+
+def simulate_hybrid(
+    config: RunConfig,
+    parts: Parts | None = None,
+    *,
+    progress: Progress | None = None,
+    reference: RunResult | None = None,
+) -> RunResult:
+    """The whole loop offline: wing, balance, numerical substructure, ruckig, platform."""
+    parts = parts or build_parts(config)
+    _check_run(config, parts)
+    times = _times(config)
+    dt = config.loop.period_s
+    load = LoadSourceKernel(config, parts)
+    model = ModelKernel(config, parts=parts)
+    setpoints = SetpointGenerator(SetpointConfig.from_platform(config.platform))
+    platform = Platform(config.platform)
+    n = times.size
+    rec = {
+        name: np.zeros(n)
+        for name in (
+            *MOTION,
+            *RATES,
+            *ACCELERATIONS,
+            *WRENCH,
+            *TIP,
+            "target_heave_m",
+            "target_pitch_rad",
+            "setpoint_heave_m",
+            "setpoint_pitch_rad",
+            "setpoint_heave_rate_m_s",
+            "setpoint_pitch_rate_rad_s",
+        )
+    }
+    statuses = {"load_source": 0, "model": 0, "setpoints": 0, "platform": 0}
+    meas_pos = np.zeros(2)
+    meas_vel = np.zeros(2)
+    meas_acc = np.zeros(2)
+    first_fault: str | None = None
+    step_report = max(1, n // 20)
+    for k in range(n):
+        t = float(times[k])
+        rec["heave_m"][k], rec["pitch_rad"][k] = meas_pos
+        rec["heave_rate_m_s"][k], rec["pitch_rate_rad_s"][k] = meas_vel
+        rec["heave_acc_m_s2"][k], rec["pitch_acc_rad_s2"][k] = meas_acc
+        wrench, s_load = load.step(t, meas_pos, meas_vel, meas_acc)
+        for i, name in enumerate(WRENCH):
+            rec[name][k] = wrench[i]
+        rec["tip_uz_m"][k], rec["tip_twist_rad"][k] = load.tip
+        target, s_model = model.step(t, wrench, meas_acc)
+        rec["target_heave_m"][k], rec["target_pitch_rad"][k] = target[0]
+        setpoint, s_set = setpoints.update(target[0], target[1], target[2])
+        rec["setpoint_heave_m"][k], rec["setpoint_pitch_rad"][k] = setpoint.position
+        rec["setpoint_heave_rate_m_s"][k], rec["setpoint_pitch_rate_rad_s"][k] = setpoint.velocity
+        measurement = platform.step(setpoint.position, setpoint.velocity, setpoint.acceleration)
+        meas_pos[:] = measurement.position
+        meas_vel[:] = measurement.velocity
+        meas_acc[:] = measurement.acceleration
+        for key, status in (
+            ("load_source", s_load),
+            ("model", s_model),
+            ("setpoints", s_set),
+            ("platform", measurement.status),
+        ):
+            if status:
+                statuses[key] += 1
+        if first_fault is None and KernelStatus.DIVERGED in (s_load, s_model):
+            first_fault = f"model diverged at t = {t:.4f} s"
+        if progress is not None and (k % step_report == 0 or k == n - 1):
+            progress(k + 1, n)
+    reference = reference or simulate_freeflight(config, parts)
+    summary = hybrid_summary(times, rec, reference, dt)
+    summary["non_ok_steps"] = statuses
+    summary["fault"] = first_fault
+    return RunResult("hybrid", times, rec, summary)
+
+
+def hybrid_summary(
+    times: FloatArray, rec: dict[str, FloatArray], reference: RunResult, dt: float
+) -> dict[str, Any]:
+    """J1-J3 (commanded vs measured platform motion) and J4-J9 analogues (hybrid vs free flight)."""
+    summary: dict[str, Any] = {}
+    for axis, unit in (("heave", "m"), ("pitch", "rad")):
+        # The setpoint of tick k is the state wanted at t_(k+1): compare it with that sample.
+        command = rec[f"setpoint_{axis}_{unit}"][:-1]
+        measured = rec[f"{axis}_{unit}"][1:]
+        if np.ptp(command) > 0:
+            indices = metrics.tracking_indices(command, measured, dt)
+            summary[f"tracking_{axis}"] = {
+                "J1_delay_s": indices.delay_s,
+                "J2_normalized_rms_error": indices.normalized_rms_error,
+                "J3_normalized_peak_error": indices.normalized_peak_error,
+            }
+    for name in ("heave_m", "pitch_rad", "moment_x_nm"):
+        comparison = metrics.compare(rec[name], reference.columns[name])
+        summary[f"vs_freeflight_{name}"] = {
+            "rms_error": comparison.rms_error,
+            "peak_error": comparison.peak_error,
+            "normalized_rms_error": comparison.normalized_rms_error,
+            "normalized_peak_error": comparison.normalized_peak_error,
+        }
+    summary["peak_root_bending_moment_nm"] = float(np.max(np.abs(rec["moment_x_nm"])))
+    summary["freeflight_peak_root_bending_moment_nm"] = reference.summary[
+        "peak_root_bending_moment_nm"
+    ]
+    return summary
