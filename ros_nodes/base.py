@@ -172,9 +172,10 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except _rclpy.RCLError:
-        # a signal can shut the context down while the executor builds its wait set (rclpy
-        # raises RCLError instead of ExternalShutdownException): a clean shutdown all the same
+    except (_rclpy.RCLError, RuntimeError):
+        # A signal shuts the context down from rclpy's handler while the executor is inside a
+        # wait or a take; rclpy then raises RCLError or a pybind RuntimeError instead of
+        # ExternalShutdownException. After a shutdown that is a clean exit; before it, a bug.
         if rclpy.ok():
             raise
     except HybridTunnelError as exc:
