@@ -18,7 +18,6 @@ the smoothness rows included.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import time
 from dataclasses import dataclass
@@ -29,6 +28,7 @@ from numpy.typing import NDArray
 
 from sim_core.errors import ConfigError, ModelError
 from sim_core.structure.beam_config import BeamConfig, PointInertia, Segment
+from sim_core.structure.fit.blas_threads import single_blas_thread
 from sim_core.structure.fit.objective import Evaluation, Objective
 from sim_core.structure.fit.parametrisation import (
     SECTION_PROPERTIES,
@@ -38,16 +38,6 @@ from sim_core.structure.fit.parametrisation import (
 from sim_core.structure.fit.targets import Targets
 
 UNDETERMINED_SINGULAR_VALUE = 1.0
-
-
-def _blas_single_thread() -> contextlib.AbstractContextManager[object]:
-    """One BLAS thread while fitting, if ``threadpoolctl`` is installed: the matrices are a few
-    hundred rows, where threads only add overhead and, on a shared machine, contention."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
 
 
 @dataclass(frozen=True)
@@ -205,7 +195,7 @@ def fit_beam(
 ) -> FitResult:
     """Identify the beam of parametrisation ``params`` (started from ``initial``, optionally
     scaled by ``initial_scale``) that best matches ``targets`` without the ``holdout`` ids."""
-    with _blas_single_thread():
+    with single_blas_thread():
         return _fit_beam(targets, params, initial, holdout=holdout, initial_scale=initial_scale)
 
 
