@@ -35,6 +35,7 @@ about the root; its (F_z, M_y) part equals :math:`-f_r`.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,6 +46,7 @@ from sim_core.aircraft import RigidBody, TailModel, rest_of_aircraft, tail_model
 from sim_core.errors import ConfigError, ModelError
 from sim_core.run_config import RunConfig
 from sim_core.statespace import StateSpace
+from sim_core.structure.beam_config import BeamConfig
 from sim_core.structure.fem import N_DOF_PER_NODE, RX, RY, UZ, BeamModel, build_beam, hermite
 from sim_core.structure.modal import Modes, modal_analysis, rigid_body_vectors
 
@@ -121,13 +123,19 @@ def _strips(beam: BeamModel, config: RunConfig) -> tuple[list[Strip], FloatArray
     return strips, t
 
 
+@functools.lru_cache(maxsize=8)
+def _structure(wing: BeamConfig, n_modes: int) -> tuple[BeamModel, Modes]:
+    """The beam and its modes, built once per wing (configs are frozen and hashable)."""
+    beam = build_beam(wing)
+    return beam, modal_analysis(beam, n_modes)
+
+
 def build_parts(config: RunConfig, speed_m_s: float | None = None) -> Parts:
     """Build the parts at ``speed_m_s`` (default: the config's flight speed)."""
     speed = config.flight.speed_m_s if speed_m_s is None else speed_m_s
     if not speed > 0:
         raise ConfigError(f"speed_m_s = {speed!r}: expected a number > 0 (m/s)")
-    beam = build_beam(config.wing)
-    modes = modal_analysis(beam, config.structure.n_modes)
+    beam, modes = _structure(config.wing, config.structure.n_modes)
     phi = np.zeros((beam.stiffness.shape[0], modes.n_modes))
     phi[beam.free] = modes.shapes_free
     rigid6 = rigid_body_vectors(beam)

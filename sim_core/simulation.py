@@ -115,6 +115,11 @@ def simulate_freeflight(config: RunConfig, parts: Parts | None = None) -> RunRes
     return RunResult("freeflight", times, columns, summary)
 
 
+def freeflight_reference(config: RunConfig) -> RunResult:
+    """The offline free-flight run every hybrid run (offline or on ROS) is judged against."""
+    return simulate_freeflight(config)
+
+
 def simulate_clamped(config: RunConfig, parts: Parts | None = None) -> RunResult:
     """The clamped wing in the gust (the classical tunnel test), compared with free flight."""
     parts = parts or build_parts(config)

@@ -18,7 +18,7 @@ EPILOG = """exit codes: 0 ok; 1 run failed or ended in fault; 2 bad configuratio
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from ros_nodes.cli import bag_cmd, beam_cmd
+    from ros_nodes.cli import bag_cmd, beam_cmd, flutter_cmd, model_cmd, run_cmd, simulate_cmd
 
     parser = argparse.ArgumentParser(
         prog="hybrid-tunnel",
@@ -30,6 +30,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     beam_cmd.register(sub)
+    flutter_cmd.register(sub)
+    simulate_cmd.register(sub)
+    model_cmd.register(sub)
+    run_cmd.register(sub)
     bag_cmd.register(sub)
     return parser
 

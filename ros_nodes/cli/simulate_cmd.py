@@ -1,0 +1,228 @@
+"""``hybrid-tunnel simulate``: offline free-flight, clamped-wing and hybrid-loop runs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from ros_nodes.cli.common import (
+    load_any_config,
+    output_dir,
+    progress_bar,
+    write_columns_csv,
+    write_json,
+)
+from sim_core import __version__
+from sim_core.gusts import GUST_KINDS
+from sim_core.loop_stability import ideal_platform, stability_vs_delay
+from sim_core.profile import write_profile
+from sim_core.run_config import RunConfig, run_config_text, with_changes
+from sim_core.simulation import (
+    RunResult,
+    simulate_clamped,
+    simulate_freeflight,
+    simulate_hybrid,
+)
+
+DESCRIPTION = """Run the model family offline on the embedded default (or --config) and write, into
+--out: time_histories.csv (time_s then one column per signal, SI units in the names, see
+docs/simulation_outputs.md), summary.json, PNG plots and, for freeflight, profile.csv, the motion
+profile for feedforward playback (docs/motion_profile.md).
+  freeflight  the free-flying aircraft in the gust: peaks and the platform envelope it needs;
+  clamped     the clamped wing: its peak root bending moment and the overestimate against free flight;
+  hybrid      the whole loop: platform-mounted wing, balance, numerical substructure, ruckig
+              setpoints and the platform model, with J1-J3 tracking and errors against free flight,
+              and the transport delay at which the loop goes unstable."""
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    parser = sub.add_parser(
+        "simulate",
+        help="offline runs (freeflight, clamped, hybrid)",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("kind", choices=("freeflight", "clamped", "hybrid"))
+    parser.add_argument("--config", type=Path, help="run or wing config (default: thesis case)")
+    parser.add_argument("--gust", choices=sorted(GUST_KINDS), help="gust model")
+    parser.add_argument(
+        "--amplitude", type=float, help="gust amplitude U_ds in m/s (discrete gusts)"
+    )
+    parser.add_argument("--gradient", type=float, help="gust gradient distance H in m")
+    parser.add_argument("--gust-start", type=float, help="time the gust arrives, s")
+    parser.add_argument("--sigma", type=float, help="turbulence intensity in m/s")
+    parser.add_argument("--length-scale", type=float, help="turbulence scale length in m")
+    parser.add_argument("--seed", type=int, help="turbulence seed")
+    parser.add_argument("--speed", type=float, help="airspeed in m/s")
+    parser.add_argument("--duration", type=float, help="run duration in s")
+    parser.add_argument("--step", type=float, help="loop period in s (default 0.001)")
+    parser.add_argument(
+        "--ideal-platform",
+        action="store_true",
+        help="hybrid: ideal platform (no delay, no servo lag, no noise)",
+    )
+    parser.add_argument("--out", type=Path, help="output directory (default out/<kind>)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.set_defaults(handler=run)
+
+
+def apply_options(config: RunConfig, args: argparse.Namespace) -> RunConfig:
+    gust: dict[str, Any] = {}
+    for option, key in (
+        ("gust", "kind"),
+        ("amplitude", "amplitude_m_s"),
+        ("gradient", "gradient_m"),
+        ("gust_start", "start_s"),
+        ("sigma", "sigma_m_s"),
+        ("length_scale", "length_scale_m"),
+        ("seed", "seed"),
+    ):
+        if getattr(args, option) is not None:
+            gust[key] = getattr(args, option)
+    changes: dict[str, dict[str, Any]] = {}
+    if args.speed is not None:
+        changes["flight"] = {"speed_m_s": args.speed}
+    loop: dict[str, Any] = {}
+    if args.duration is not None:
+        loop["duration_s"] = args.duration
+    if args.step is not None:
+        loop["period_s"] = args.step
+        changes["platform"] = {"period_s": args.step}
+        gust.setdefault("sample_period_s", args.step)
+    if loop:
+        changes["loop"] = loop
+    if gust:
+        changes["gust"] = gust
+    config = with_changes(config, **changes) if changes else config
+    if getattr(args, "ideal_platform", False):
+        import dataclasses
+
+        config = dataclasses.replace(config, platform=ideal_platform(config.platform))
+    return config
+
+
+def run(args: argparse.Namespace) -> int:
+    config = apply_options(load_any_config(args.config), args)
+    out = output_dir(args.out or Path("out") / args.kind)
+    if args.kind == "freeflight":
+        result = simulate_freeflight(config)
+    elif args.kind == "clamped":
+        result = simulate_clamped(config)
+    else:
+        result = simulate_hybrid(config, progress=progress_bar("hybrid loop"))
+        stability = stability_vs_delay(config, max_extra_delay_steps=20)
+        result.summary["loop_stability"] = {
+            k: stability[k]
+            for k in ("platform_delay_s", "stable_as_configured", "unstable_from_total_delay_s")
+        }
+    summary = write_outputs(result, config, out, plots=not args.no_plots)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(format_summary(result.kind, summary, out))
+    return 0
+
+
+def write_outputs(
+    result: RunResult, config: RunConfig, out: Path, *, plots: bool
+) -> dict[str, Any]:
+    summary = {
+        "kind": result.kind,
+        "software_version": __version__,
+        "speed_m_s": config.flight.speed_m_s,
+        "gust": config.gust.kind,
+        "duration_s": config.loop.duration_s,
+        "period_s": config.loop.period_s,
+        **result.summary,
+    }
+    files = [write_columns_csv(out / "time_histories.csv", result.times_s, result.columns)]
+    (out / "config.yaml").write_text(run_config_text(config), encoding="utf-8")
+    files.append(out / "config.yaml")
+    if result.kind == "freeflight":
+        c = result.columns
+        files.append(
+            write_profile(
+                out / "profile.csv",
+                result.times_s,
+                _pairs(c, "heave_m", "pitch_rad"),
+                _pairs(c, "heave_rate_m_s", "pitch_rate_rad_s"),
+                _pairs(c, "heave_acc_m_s2", "pitch_acc_rad_s2"),
+                metadata={
+                    "source": "hybrid-tunnel simulate freeflight",
+                    "wing": config.wing.name,
+                    "speed_m_s": config.flight.speed_m_s,
+                    "gust": config.gust.kind,
+                    "software_version": __version__,
+                },
+            )
+        )
+    if plots:
+        from ros_nodes.cli.simulate_plots import write_run_plots
+
+        files += write_run_plots(result, out)
+    summary["files"] = [str(f) for f in files]
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+def _pairs(columns: dict[str, Any], a: str, b: str):  # type: ignore[no-untyped-def]
+    import numpy as np
+
+    return np.column_stack([columns[a], columns[b]])
+
+
+def format_summary(kind: str, s: dict[str, Any], out: Path) -> str:
+    lines = [f"simulate {kind}: {s['duration_s']:g} s at {s['speed_m_s']:g} m/s, {s['gust']} gust"]
+    for key in (
+        "peak_heave_m",
+        "peak_pitch_rad",
+        "peak_root_bending_moment_nm",
+        "peak_tip_deflection_m",
+        "freeflight_peak_root_bending_moment_nm",
+    ):
+        if key in s:
+            lines.append(f"  {key:42s} {s[key]: .5g}")
+    if "root_bending_moment_overestimate" in s:
+        lines.append(
+            f"  clamped overestimates the peak root bending moment by "
+            f"{100 * s['root_bending_moment_overestimate']:.1f} %"
+        )
+    if "platform_envelope" in s:
+        lines.append("  platform envelope the free flight needs (max |x|, |x'|, |x''|, |x'''|):")
+        for axis, env in s["platform_envelope"].items():
+            lines.append(
+                f"    {axis:10s} {env['max_abs']:.4g}  {env['max_abs_rate']:.4g}  "
+                f"{env['max_abs_acceleration']:.4g}  {env['max_abs_jerk']:.4g}"
+            )
+    for axis in ("heave", "pitch"):
+        t = s.get(f"tracking_{axis}")
+        if t:
+            lines.append(
+                f"  tracking {axis}: J1 delay {1000 * t['J1_delay_s']:.3f} ms, "
+                f"J2 {t['J2_normalized_rms_error']:.4f}, J3 {t['J3_normalized_peak_error']:.4f}"
+            )
+    for name in ("heave_m", "pitch_rad", "moment_x_nm"):
+        e = s.get(f"vs_freeflight_{name}")
+        if e:
+            lines.append(
+                f"  vs free flight {name:12s} RMS {e['rms_error']:.4g} ({100 * e['normalized_rms_error']:.2f} %), "
+                f"peak {e['peak_error']:.4g} ({100 * e['normalized_peak_error']:.2f} %)"
+            )
+    stability = s.get("loop_stability")
+    if stability:
+        limit = stability["unstable_from_total_delay_s"]
+        lines.append(
+            f"  loop {'stable' if stability['stable_as_configured'] else 'UNSTABLE'} as configured; "
+            + (
+                f"unstable from a transport delay of {1000 * limit:.1f} ms"
+                if limit is not None
+                else "stable for every delay scanned"
+            )
+        )
+    if s.get("fault"):
+        lines.append(f"  FAULT: {s['fault']}")
+    lines.append(f"  outputs in {out}/")
+    return "\n".join(lines)
