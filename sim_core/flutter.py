@@ -2,7 +2,8 @@
 divergence speeds, for the clamped wing (the classical tunnel case) or the free-flying aircraft.
 
 The eigenvalues lambda = sigma + i omega of the state matrix at each speed give the V-g diagram
-as the damping ratio g = -sigma / |lambda| (positive stable) and the V-f diagram as f = omega / 2 pi.
+as the damping ratio g = -sigma / |lambda| (positive stable) and the V-f diagram as
+f = omega / 2 pi.
 Flutter is the first speed where an oscillatory eigenvalue crosses into the right half plane,
 divergence the first where a real one does (:func:`sim_core.aero.typical_section.find_flutter`).
 """
@@ -53,7 +54,7 @@ def parse_speeds(text: str) -> FloatArray:
     n = int(np.floor((stop - start) / step + 1e-9)) + 1
     if n < 2:
         raise ConfigError(f"--speeds {text!r}: expected at least two speeds in the range")
-    return start + step * np.arange(n)
+    return start + step * np.arange(n, dtype=np.float64)
 
 
 def _state_matrix(config: RunConfig, assembly: Assembly, speed: float) -> FloatArray:

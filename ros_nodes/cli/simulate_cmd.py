@@ -31,7 +31,8 @@ DESCRIPTION = """Run the model family offline on the embedded default (or --conf
 docs/simulation_outputs.md), summary.json, PNG plots and, for freeflight, profile.csv, the motion
 profile for feedforward playback (docs/motion_profile.md).
   freeflight  the free-flying aircraft in the gust: peaks and the platform envelope it needs;
-  clamped     the clamped wing: its peak root bending moment and the overestimate against free flight;
+  clamped     the clamped wing: its peak root bending moment and the overestimate against
+              free flight;
   hybrid      the whole loop: platform-mounted wing, balance, numerical substructure, ruckig
               setpoints and the platform model, with J1-J3 tracking and errors against free flight,
               and the transport delay at which the loop goes unstable."""
@@ -208,14 +209,16 @@ def format_summary(kind: str, s: dict[str, Any], out: Path) -> str:
         e = s.get(f"vs_freeflight_{name}")
         if e:
             lines.append(
-                f"  vs free flight {name:12s} RMS {e['rms_error']:.4g} ({100 * e['normalized_rms_error']:.2f} %), "
+                f"  vs free flight {name:12s} RMS {e['rms_error']:.4g} "
+                f"({100 * e['normalized_rms_error']:.2f} %), "
                 f"peak {e['peak_error']:.4g} ({100 * e['normalized_peak_error']:.2f} %)"
             )
     stability = s.get("loop_stability")
     if stability:
         limit = stability["unstable_from_total_delay_s"]
+        state = "stable" if stability["stable_as_configured"] else "UNSTABLE"
         lines.append(
-            f"  loop {'stable' if stability['stable_as_configured'] else 'UNSTABLE'} as configured; "
+            f"  loop {state} as configured; "
             + (
                 f"unstable from a transport delay of {1000 * limit:.1f} ms"
                 if limit is not None
