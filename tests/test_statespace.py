@@ -1,0 +1,165 @@
+"""State-space tools against closed forms: ZOH, FOH, prediction, interconnection, artifacts."""
+
+from __future__ import annotations
+
+import math
+import tracemalloc
+
+import numpy as np
+import pytest
+
+from sim_core.errors import DataError, ModelError
+from sim_core.statespace import (
+    DiscreteStepper,
+    StateSpace,
+    connect,
+    discretize,
+    load_model,
+    predictive_foh,
+    save_model,
+    simulate,
+)
+
+
+def first_order(tau: float = 0.2) -> StateSpace:
+    return StateSpace(
+        np.array([[-1 / tau]]),
+        np.array([[1 / tau]]),
+        np.eye(1),
+        np.zeros((1, 1)),
+        ("u",),
+        ("y",),
+        ("x",),
+    )
+
+
+def test_zoh_step_response_is_exact():
+    tau, dt = 0.2, 0.01
+    y = simulate(discretize(first_order(tau), dt), np.ones((50, 1)))[:, 0]
+    t = np.arange(50) * dt
+    np.testing.assert_allclose(y, 1 - np.exp(-t / tau), rtol=0, atol=1e-14)
+
+
+def test_foh_ramp_response_is_exact():
+    # y' = (u - y)/tau with u = t: y = t - tau (1 - e^(-t/tau))
+    tau, dt = 0.2, 0.01
+    t = np.arange(60) * dt
+    y = simulate(discretize(first_order(tau), dt, "foh"), t[:, None])[:, 0]
+    np.testing.assert_allclose(y, t - tau * (1 - np.exp(-t / tau)), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("horizon", [1, 3])
+def test_predictive_foh_predicts_the_ramp_response_ahead(horizon):
+    tau, dt = 0.2, 0.01
+    t = np.arange(60) * dt
+    y = simulate(predictive_foh(first_order(tau), dt, 1.0, horizon), t[:, None])[:, 0]
+    ahead = t + horizon * dt
+    expected = ahead - tau * (1 - np.exp(-ahead / tau))
+    # from the second sample on, the extrapolated input is the exact ramp
+    np.testing.assert_allclose(y[1:], expected[1:], rtol=0, atol=1e-12)
+
+
+def test_connect_solves_the_algebraic_loop():
+    # Static gains: y1 = 2 u1, u1 = r - y2, y2 = 3 y1  ->  y1 = 2 r / 7.
+    gain = lambda k: StateSpace(
+        np.zeros((0, 0)),
+        np.zeros((0, 1)),
+        np.zeros((1, 0)),
+        np.array([[k]]),
+        ("u",),
+        ("y",),
+        (),
+    )
+    summing = StateSpace(
+        np.zeros((0, 0)),
+        np.zeros((0, 2)),
+        np.zeros((1, 0)),
+        np.array([[1.0, -1.0]]),
+        ("r", "f"),
+        ("e",),
+        (),
+    )
+    loop = connect(
+        [summing, gain(2.0), gain(3.0)],
+        [("1.u", "0.e"), ("2.u", "1.y"), ("0.f", "2.y")],
+        ["0.r"],
+        ["1.y"],
+    )
+    assert loop.d[0, 0] == pytest.approx(2.0 / 7.0)
+
+
+def test_stepper_allocates_nothing_per_step():
+    model = discretize(first_order(), 0.01)
+    stepper = DiscreteStepper(model)
+    u = np.ones(1)
+    stepper.step(u)
+    tracemalloc.start()
+    before = tracemalloc.take_snapshot()
+    for _ in range(1000):
+        stepper.step(u)
+    after = tracemalloc.take_snapshot()
+    tracemalloc.stop()
+    grown = sum(s.size_diff for s in after.compare_to(before, "filename") if s.size_diff > 0)
+    assert grown < 2048, f"{grown} bytes allocated over 1000 steps"
+
+
+def test_stepper_reports_divergence():
+    model = StateSpace(
+        np.array([[math.inf]]),
+        np.ones((1, 1)),
+        np.eye(1),
+        np.zeros((1, 1)),
+        ("u",),
+        ("y",),
+        ("x",),
+        0.01,
+    )
+    stepper = DiscreteStepper(model)
+    stepper.reset([1.0])
+    assert stepper.step(np.ones(1)) is False
+
+
+def test_artifact_round_trip_and_refusals(tmp_path):
+    model = StateSpace(
+        np.array([[-1.0]]),
+        np.array([[2.0]]),
+        np.array([[3.0]]),
+        np.array([[0.5]]),
+        ("u",),
+        ("y",),
+        ("x",),
+        None,
+        {"speed_m_s": 20.0},
+    )
+    path = save_model(model, tmp_path / "m.npz", kind="test", version="1.2.3")
+    loaded = load_model(path, kind="test")
+    np.testing.assert_array_equal(loaded.a, model.a)
+    assert loaded.input_names == ("u",) and loaded.metadata["speed_m_s"] == 20.0
+    assert loaded.metadata["software_version"] == "1.2.3"
+    with pytest.raises(DataError, match="model kind 'test'; expected 'other'"):
+        load_model(path, kind="other")
+    corrupt = tmp_path / "corrupt.npz"
+    corrupt.write_bytes(b"PK\x03\x04 not really")
+    with pytest.raises(DataError, match="not a readable model artifact"):
+        load_model(corrupt)
+    with pytest.raises(DataError, match="no such model artifact"):
+        load_model(tmp_path / "missing.npz")
+    wrong_shape = tmp_path / "shape.npz"
+    archive = dict(np.load(path, allow_pickle=False))
+    archive["b"] = np.zeros((2, 2))
+    np.savez(wrong_shape, **archive)
+    with pytest.raises(DataError, match="shape"):
+        load_model(wrong_shape)
+
+
+def test_bad_shapes_are_refused():
+    with pytest.raises(ModelError, match="B has shape"):
+        StateSpace(
+            np.zeros((2, 2)),
+            np.zeros((3, 1)),
+            np.zeros((1, 2)),
+            np.zeros((1, 1)),
+            ("u",),
+            ("y",),
+            ("a", "b"),
+        )
