@@ -61,15 +61,17 @@ def test_predictive_foh_predicts_the_ramp_response_ahead(horizon):
 
 def test_connect_solves_the_algebraic_loop():
     # Static gains: y1 = 2 u1, u1 = r - y2, y2 = 3 y1  ->  y1 = 2 r / 7.
-    gain = lambda k: StateSpace(
-        np.zeros((0, 0)),
-        np.zeros((0, 1)),
-        np.zeros((1, 0)),
-        np.array([[k]]),
-        ("u",),
-        ("y",),
-        (),
-    )
+    def gain(k: float) -> StateSpace:
+        return StateSpace(
+            np.zeros((0, 0)),
+            np.zeros((0, 1)),
+            np.zeros((1, 0)),
+            np.array([[k]]),
+            ("u",),
+            ("y",),
+            (),
+        )
+
     summing = StateSpace(
         np.zeros((0, 0)),
         np.zeros((0, 2)),
