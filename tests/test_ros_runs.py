@@ -131,7 +131,7 @@ def _offline_hybrid(tmp_path: Path, duration_s: float) -> dict[str, np.ndarray]:
 def test_lockstep_is_deterministic_and_matches_offline_loop(tmp_path: Path) -> None:
     from ros_nodes.run_report import read_run
 
-    duration_s = 0.3
+    duration_s = 0.4  # the default gust ends at 0.3 s; simulate_hybrid wants the whole gust
     bags = [tmp_path / "first", tmp_path / "second"]
     for bag in bags:
         result = run_cli(
