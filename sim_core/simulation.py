@@ -33,7 +33,7 @@ from sim_core.loop import KernelStatus, LoadSourceKernel, ModelKernel
 from sim_core.platform import Platform
 from sim_core.run_config import RunConfig
 from sim_core.setpoints import SetpointConfig, SetpointGenerator
-from sim_core.statespace import discretize, simulate
+from sim_core.statespace import discretize, simulate_lifted
 
 FloatArray = NDArray[np.float64]
 Progress = Callable[[int, int], None]
@@ -98,7 +98,7 @@ def simulate_freeflight(config: RunConfig, parts: Parts | None = None) -> RunRes
     times = _times(config)
     w_wing, w_tail = _gusts(config, parts, times)
     model = discretize(free_flight(parts), config.loop.period_s, method="foh")
-    out = simulate(model, np.column_stack([w_wing, w_tail]))
+    out = simulate_lifted(model, np.column_stack([w_wing, w_tail]))
     columns = {"gust_wing_m_s": w_wing, "gust_tail_m_s": w_tail}
     columns.update({name: out[:, i] for i, name in enumerate(model.output_names)})
     dt = config.loop.period_s
@@ -127,7 +127,7 @@ def simulate_clamped(config: RunConfig, parts: Parts | None = None) -> RunResult
     times = _times(config)
     w_wing, _ = _gusts(config, parts, times)
     model = discretize(clamped_wing(parts), config.loop.period_s, method="foh")
-    out = simulate(model, w_wing[:, None])
+    out = simulate_lifted(model, w_wing[:, None])
     columns = {"gust_wing_m_s": w_wing}
     columns.update({name: out[:, i] for i, name in enumerate(model.output_names)})
     reference = simulate_freeflight(config, parts)

@@ -201,11 +201,7 @@ class DiscreteStepper:
 def simulate(model: StateSpace, inputs: ArrayLike, state0: ArrayLike | None = None) -> FloatArray:
     """Outputs (n_steps, n_outputs) of a discrete model driven by ``inputs`` (n_steps, n_inputs),
     by the same :class:`DiscreteStepper` the real-time nodes use."""
-    u = np.asarray(inputs, dtype=float)
-    if u.ndim != 2 or u.shape[1] != len(model.input_names):
-        raise ModelError(
-            f"inputs have shape {u.shape}; expected (n_steps, {len(model.input_names)})"
-        )
+    u = _check_inputs(model, inputs)
     stepper = DiscreteStepper(model)
     stepper.reset(state0)
     out = np.empty((u.shape[0], len(model.output_names)))
@@ -213,6 +209,61 @@ def simulate(model: StateSpace, inputs: ArrayLike, state0: ArrayLike | None = No
         if not stepper.step(u[k]):
             raise ModelError(f"state became non-finite at step {k}: the model diverged")
         out[k] = stepper.output
+    return out
+
+
+def _check_inputs(model: StateSpace, inputs: ArrayLike) -> FloatArray:
+    u = np.asarray(inputs, dtype=float)
+    if u.ndim != 2 or u.shape[1] != len(model.input_names):
+        raise ModelError(
+            f"inputs have shape {u.shape}; expected (n_steps, {len(model.input_names)})"
+        )
+    if model.period_s is None:
+        raise ModelError("simulate() needs a discrete model: discretize() it first")
+    return u
+
+
+def simulate_lifted(model: StateSpace, inputs: ArrayLike, block: int = 64) -> FloatArray:
+    r"""The same outputs as :func:`simulate` from rest, computed a block of L steps at a time.
+
+    Over a block, :math:`Y = \mathcal{O} x_k + \mathcal{T} U` and
+    :math:`x_{k+L} = A^L x_k + \mathcal{C} U` with the observability matrix
+    :math:`\mathcal{O} = [C; CA; \dots; CA^{L-1}]`, the block-Toeplitz matrix of Markov
+    parameters :math:`\mathcal{T}` and :math:`\mathcal{C} = [A^{L-1}B, \dots, B]`, so the work is
+    a few matrix products per block instead of four small ones per step (exact up to rounding).
+    """
+    u = _check_inputs(model, inputs)
+    a, b, c, d = model.a, model.b, model.c, model.d
+    n, m = b.shape
+    p = c.shape[0]
+    steps = u.shape[0]
+    length = max(1, min(block, steps))
+    powers = [np.eye(n)]
+    for _ in range(length):
+        powers.append(a @ powers[-1])
+    obs = np.vstack([c @ powers[i] for i in range(length)])  # (p L, n)
+    markov = [d] + [c @ powers[i] @ b for i in range(length - 1)]  # h_0 = D, h_i = C A^(i-1) B
+    toeplitz = np.zeros((p * length, m * length))
+    for i in range(length):
+        for j in range(i + 1):
+            toeplitz[p * i : p * (i + 1), m * j : m * (j + 1)] = markov[i - j]
+    ctrb = np.hstack([powers[length - 1 - j] @ b for j in range(length)])  # (n, m L)
+    a_l = powers[length]
+    out = np.empty((steps, p))
+    x = np.zeros(n)
+    for start in range(0, steps, length):
+        stop = min(start + length, steps)
+        k = stop - start
+        u_block = u[start:stop].reshape(-1)
+        if k == length:
+            out[start:stop] = (obs @ x + toeplitz @ u_block).reshape(k, p)
+            x = a_l @ x + ctrb @ u_block
+        else:
+            out[start:stop] = (obs[: p * k] @ x + toeplitz[: p * k, : m * k] @ u_block).reshape(
+                k, p
+            )
+    if not np.isfinite(out).all():
+        raise ModelError("outputs became non-finite: the model diverged")
     return out
 
 

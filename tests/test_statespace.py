@@ -165,3 +165,25 @@ def test_bad_shapes_are_refused():
             ("y",),
             ("a", "b"),
         )
+
+
+def test_lifted_simulation_equals_the_stepper():
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(6, 6))
+    a *= 0.95 / np.max(np.abs(np.linalg.eigvals(a)))
+    model = StateSpace(
+        a,
+        rng.normal(size=(6, 2)),
+        rng.normal(size=(3, 6)),
+        rng.normal(size=(3, 2)),
+        ("u1", "u2"),
+        ("y1", "y2", "y3"),
+        tuple(f"x{i}" for i in range(6)),
+        0.01,
+    )
+    u = rng.normal(size=(1000, 2))
+    from sim_core.statespace import simulate_lifted
+
+    np.testing.assert_allclose(
+        simulate_lifted(model, u, block=64), simulate(model, u), rtol=0, atol=1e-9
+    )

@@ -1,0 +1,74 @@
+"""Benchmark: real-time factor of a 10 s free-flight gust run at 1 kHz, and the per-step cost of
+the numerical substructure's discrete model, against a baseline of a bare numpy matrix step of
+the same size. Prints medians of several repetitions; no assertion (shared, noisy machines).
+
+    .venv/bin/python benchmarks/bench_realtime_factor.py [--repeat 7]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from sim_core.assembly import build_parts, free_flight
+from sim_core.gusts import GustField
+from sim_core.loop import ModelKernel
+from sim_core.run_config import load_run_config, with_changes
+from sim_core.statespace import discretize, simulate, simulate_lifted
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--repeat", type=int, default=7)
+    args = parser.parse_args()
+    config = with_changes(load_run_config(), loop={"duration_s": 10.0})
+    parts = build_parts(config)
+    dt = config.loop.period_s
+    times = np.arange(config.n_steps) * dt
+    gust = GustField(config.gust, config.flight.speed_m_s)
+    inputs = np.column_stack([gust.sample(times), gust.sample(times, parts.tail.gust_offset_m)])
+    model = discretize(free_flight(parts), dt, "foh")
+    for label, run in (("lifted (simulate freeflight)", simulate_lifted), ("stepper", simulate)):
+        run_times = []
+        for _ in range(args.repeat):
+            start = time.perf_counter()
+            run(model, inputs)
+            run_times.append(time.perf_counter() - start)
+        median_run = statistics.median(run_times)
+        print(
+            f"free flight {label}, {model.n_states} states, 10 s at 1 kHz: median "
+            f"{median_run * 1e3:.1f} ms -> real-time factor {10.0 / median_run:.0f} (goal >= 500)"
+        )
+
+    kernel = ModelKernel(config, parts=parts)
+    wrench, acc = np.zeros(6), np.zeros(2)
+    n = 20000
+    per_step = []
+    for _ in range(args.repeat):
+        start = time.perf_counter()
+        for k in range(n):
+            kernel.step(k * dt, wrench, acc)
+        per_step.append((time.perf_counter() - start) / n)
+    stepper_model = kernel._stepper.model
+    a, b = stepper_model.a, stepper_model.b
+    x, u, out = np.zeros(a.shape[0]), np.zeros(b.shape[1]), np.zeros(a.shape[0])
+    bare = []
+    for _ in range(args.repeat):
+        start = time.perf_counter()
+        for _ in range(n):
+            np.dot(a, x, out=out)
+            out += b @ u
+        bare.append((time.perf_counter() - start) / n)
+    med, base = statistics.median(per_step), statistics.median(bare)
+    print(
+        f"numerical substructure step (incl. gust lookup, checks): median {med * 1e6:.2f} us"
+        f" (goal < 20 us); bare numpy A x + B u of the same size: {base * 1e6:.2f} us;"
+        f" ratio {med / base:.1f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
