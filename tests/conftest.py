@@ -3,6 +3,12 @@
 from __future__ import annotations
 
 import os
+
+# One BLAS thread for the small dense problems here (a threaded BLAS on a shared 2-core machine
+# turns a 0.3 s eigenproblem into 10 s); set before numpy is imported. Callers may override.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
 from pathlib import Path
 
 import pytest

@@ -7,7 +7,13 @@ Exit codes: 0 success; 1 a run failed or ended in fault; 2 bad configuration or 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+
+# One BLAS thread: the problems are small and the machines shared (a threaded BLAS makes the
+# beam's eigenproblem 30x slower under load). Set before numpy loads; the user may override.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 from collections.abc import Sequence
 
 from sim_core import __version__
