@@ -22,7 +22,7 @@ from sim_core.aircraft import AircraftConfig, helmbold_lift_slope
 from sim_core.errors import ConfigError
 from sim_core.gusts import GustConfig
 from sim_core.platform import PlatformConfig
-from sim_core.schema import Validated, from_mapping, load_yaml, param, to_mapping
+from sim_core.schema import Validated, describe, from_mapping, load_yaml, param, to_mapping
 from sim_core.structure.beam_config import (
     BeamConfig,
     beam_config_from_mapping,
@@ -178,3 +178,27 @@ def with_changes(config: RunConfig, **sections: Mapping[str, Any]) -> RunConfig:
         current = getattr(config, name)
         replaced[name] = from_mapping(type(current), {**to_mapping(current), **changes}, name)
     return dataclasses.replace(config, **replaced)
+
+
+def schema_markdown() -> str:
+    """The tables of ``docs/run_config.md``, generated from the config classes' metadata."""
+    from sim_core.aircraft import Component, TailConfig
+    from sim_core.platform import AxisLimits, ServoAxisConfig
+
+    sections = [
+        (RunConfig, "top level"),
+        (AircraftConfig, "aircraft"),
+        (Component, "aircraft.components[]"),
+        (TailConfig, "aircraft.tail"),
+        (AeroConfig, "aero"),
+        (StructureConfig, "structure"),
+        (FlightConfig, "flight"),
+        (GustConfig, "gust"),
+        (PlatformConfig, "platform"),
+        (ServoAxisConfig, "platform.heave_servo, platform.pitch_servo"),
+        (AxisLimits, "platform.heave_limits, platform.pitch_limits"),
+        (BalanceConfig, "balance"),
+        (ModelOptions, "model"),
+        (LoopConfig, "loop"),
+    ]
+    return "\n".join(describe(cls, title) for cls, title in sections)

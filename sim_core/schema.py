@@ -240,3 +240,44 @@ def load_config(cls: type[T], path: str | Path) -> T:
         return from_mapping(cls, data)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
+
+
+def _type_text(hint: Any) -> str:
+    origin = get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        members = [a for a in get_args(hint) if a is not type(None)]
+        return _type_text(members[0]) + " or null"
+    if origin is Literal:
+        return " \\| ".join(f"`{c}`" for c in get_args(hint))
+    if origin is tuple:
+        return "list of " + _type_text(get_args(hint)[0])
+    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+        return f"mapping ({hint.__name__})"
+    return getattr(hint, "__name__", str(hint))
+
+
+def describe(cls: type, title: str | None = None) -> str:
+    """Markdown table of a config dataclass's fields: name, type, default, unit, bounds,
+    description (used to write and check ``docs/run_config.md``)."""
+    hints = _hints(cls)
+    rows = [
+        f"### {title or cls.__name__}",
+        "",
+        (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else "",
+        "",
+        "| key | type | default | unit | bounds | meaning |",
+        "|---|---|---|---|---|---|",
+    ]
+    for field in dataclasses.fields(cls):
+        meta = field.metadata
+        if field.default is not _MISSING and not dataclasses.is_dataclass(field.default):
+            default = f"`{field.default!r}`" if field.default != () else "`[]`"
+        elif field.default is not _MISSING:
+            default = "see its section"
+        else:
+            default = "required"
+        rows.append(
+            f"| `{field.name}` | {_type_text(hints[field.name])} | {default} | "
+            f"{meta.get('unit', '')} | {bounds_text(meta)} | {meta.get('description', '')} |"
+        )
+    return "\n".join(rows) + "\n"

@@ -24,7 +24,15 @@ EPILOG = """exit codes: 0 ok; 1 run failed or ended in fault; 2 bad configuratio
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from ros_nodes.cli import bag_cmd, beam_cmd, flutter_cmd, model_cmd, run_cmd, simulate_cmd
+    from ros_nodes.cli import (
+        bag_cmd,
+        beam_cmd,
+        config_cmd,
+        flutter_cmd,
+        model_cmd,
+        run_cmd,
+        simulate_cmd,
+    )
 
     parser = argparse.ArgumentParser(
         prog="hybrid-tunnel",
@@ -39,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     flutter_cmd.register(sub)
     simulate_cmd.register(sub)
     model_cmd.register(sub)
+    config_cmd.register(sub)
     run_cmd.register(sub)
     bag_cmd.register(sub)
     return parser

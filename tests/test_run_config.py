@@ -1,0 +1,70 @@
+"""Run config: the shipped default, round trips, errors, and the schema document."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from sim_core.aircraft import placed_components, rest_of_aircraft
+from sim_core.errors import ConfigError
+from sim_core.run_config import (
+    load_run_config,
+    run_config_from_mapping,
+    run_config_text,
+    schema_markdown,
+    with_changes,
+)
+
+
+def test_default_loads_and_round_trips_through_its_text():
+    config = load_run_config()
+    assert config.wing.name == "thesis_equivalent_beam"
+    assert run_config_from_mapping(yaml.safe_load(run_config_text(config))) == config
+
+
+def test_table_3_8_cg_and_the_stated_271_mm():
+    config = load_run_config()
+    # Table 3.8: sum(m x) / sum(m) with the 2.0 kg wing at 250 mm = 287.75 mm
+    masses = [0.12, 0.451, 0.063, 0.016, 0.016, 0.036, 0.043, 2.0, 0.01, 0.05]
+    stations = [27, 400, 400, 250, 1000, 200, 200, 250, 1000, 1050]
+    x_cg = sum(m * x for m, x in zip(masses, stations, strict=True)) / sum(masses)
+    assert rest_of_aircraft(config.aircraft).x_cg_complete_m * 1000 == pytest.approx(x_cg)
+    moved = with_changes(config, aircraft={"x_cg_mm": 271.0})
+    assert rest_of_aircraft(moved.aircraft).x_cg_complete_m == pytest.approx(0.271)
+    batteries = [c for c in placed_components(moved.aircraft) if c.adjustable]
+    assert all(c.x_m < 0.4 for c in batteries)
+
+
+@pytest.mark.parametrize(
+    ("change", "fragment"),
+    [
+        ({"flight": {"speed_m_s": 0}}, "flight.speed_m_s = 0"),
+        ({"aero": {"n_strips": 0}}, "aero.n_strips = 0"),
+        ({"gust": {"gradient_m": -1}}, "gust.gradient_m = -1"),
+        ({"loop": {"period_s": 0.002}}, "expected the loop period"),
+    ],
+)
+def test_bad_values_name_the_field(change, fragment):
+    with pytest.raises(ConfigError, match=fragment.replace(".", r"\.")):
+        with_changes(load_run_config(), **change)
+
+
+def test_schema_document_is_current(repo):
+    text = (repo / "docs" / "run_config.md").read_text(encoding="utf-8")
+    assert schema_markdown() in text, "docs/run_config.md is stale: hybrid-tunnel config --schema"
+
+
+def test_config_check_command(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("wing: thesis_wing.yaml\naircraft: {}\ngust: {kind: one_minus_cosine}\n")
+    result = subprocess.run(
+        [sys.executable, "-m", "ros_nodes.cli.main", "config", "--check", str(bad)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert result.returncode == 2 and "aircraft" in result.stderr and "missing" in result.stderr
