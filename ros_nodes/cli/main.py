@@ -26,10 +26,12 @@ EPILOG = """exit codes: 0 ok; 1 run failed or ended in fault; 2 bad configuratio
 def build_parser() -> argparse.ArgumentParser:
     from ros_nodes.cli import (
         bag_cmd,
+        bags_cmd,
         beam_cmd,
         config_cmd,
         flutter_cmd,
         model_cmd,
+        replay_cmd,
         run_cmd,
         simulate_cmd,
     )
@@ -50,6 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
     config_cmd.register(sub)
     run_cmd.register(sub)
     bag_cmd.register(sub)
+    replay_cmd.register(sub)
+    bags_cmd.register(sub)
     return parser
 
 
