@@ -195,8 +195,12 @@ class RecordedRun:
     ``times_s`` counts from the first balance wrench (the model node's time origin) when there
     is one, else from the first measured state; ``profile_times_s`` always from the first
     measured state (the profile player's origin). ``commands`` are the setpoint publisher's mode
-    commands as ``(k, command)``: given before the target of step ``k`` (in the recorder's
-    receive order). ``dropped`` counts, per topic, samples without a partner on the other topics.
+    commands as ``(k, command)``: given before the target of step ``k``, the first step stamped
+    after the command's receive time. (The file order cannot say: the recorder takes ready
+    messages in subscription order, not arrival order. A command received during step ``j`` is
+    placed before step ``j + 1``, which is exact for the supervisor's start and stop commands,
+    sent between steps, and may be one step late for one sent in the middle of a step, e.g. an
+    e-stop.) ``dropped`` counts, per topic, samples without a partner on the other topics.
     """
 
     stamps_ns: IntArray
@@ -227,14 +231,12 @@ def recorded_run(arrays: BagArrays, *, with_wrench: bool | None = None) -> Recor
     measured_origin = int(arrays.topic(topics.PLATFORM_MEASURED).stamp_ns.min())
     origin = int(arrays.topic(topics.BALANCE_WRENCH).stamp_ns.min()) if with_wrench else None
     times = (stamps - (measured_origin if origin is None else origin)) * 1e-9
-    target_topic = arrays.topic(topics.MODEL_TARGET)
-    unique, first = np.unique(target_topic.stamp_ns, return_index=True)
-    target_orders = np.sort(target_topic.order[first[np.searchsorted(unique, stamps)]])
     commands: list[tuple[int, str]] = []
     if SETPOINT_COMMAND_TOPIC in arrays.topics:
         command_topic = arrays.topics[SETPOINT_COMMAND_TOPIC]
-        for order, command in zip(command_topic.order, command_topic.values, strict=True):
-            commands.append((int(np.searchsorted(target_orders, order)), str(command)))
+        for log_ns, command in zip(command_topic.log_ns, command_topic.values, strict=True):
+            step = int(np.searchsorted(stamps, log_ns, side="right"))
+            commands.append((step, str(command)))
     return RecordedRun(
         stamps_ns=stamps,
         times_s=np.asarray(times, dtype=np.float64),

@@ -188,9 +188,12 @@ def regenerate(
             figures = expected_figures(bag)
             if not figures["replay"]["passed"]:
                 replay = figures["replay"]
+                kept = Path(tempfile.mkdtemp(prefix=f"hybrid_tunnel_failed_{mode}_")) / mode
+                shutil.move(bag, kept)
                 raise RunError(
                     f"{mode}: the offline replay differs by {replay['max_rel_difference']:.3g} "
-                    f"relative ({replay['worst_signal']}), beyond {REPLAY_TOLERANCE:g}"
+                    f"relative ({replay['worst_signal']}), beyond {REPLAY_TOLERANCE:g}; the bag "
+                    f"is kept in {kept}"
                 )
             if figures["mcap_bytes"] > MAX_BAG_BYTES:
                 raise RunError(
