@@ -24,6 +24,7 @@ import yaml
 
 from msgs_py import topics
 from msgs_py.bag_arrays import read_bag_arrays, recorded_run
+from sim_core.errors import DataError
 from sim_core.profile import load_profile
 from sim_core.replay import (
     motion_differences,
@@ -33,6 +34,7 @@ from sim_core.replay import (
     replay_setpoints,
 )
 from sim_core.run_config import RunConfig, run_config_from_mapping
+from sim_core.setpoints import SetpointStatus
 
 REPO = Path(__file__).resolve().parent.parent
 BAGS = REPO / "bags"
@@ -88,6 +90,24 @@ def test_recorded_steps_are_complete(bag: dict) -> None:
     assert set(run.dropped.values()) == {0}, f"samples without partners: {run.dropped}"
     period_ns = round(bag["config"].loop.period_s * 1e9)
     assert np.all(np.diff(run.stamps_ns) == period_ns), "lockstep stamps must be t_k = k T"
+    n = run.stamps_ns.size
+    assert all(k <= 1 or k == n for k, _ in run.commands), (
+        f"the supervisor's commands should come before the first step or after the last: "
+        f"{run.commands}"
+    )
+
+
+def test_setpoint_commands_are_replayed(bag: dict) -> None:
+    """A brake command given before step k changes the setpoints from k on, not before."""
+    run = bag["run"]
+    k = int(np.argmax(np.abs(run.targets[:, 1, 0])))
+    tracking, _ = replay_setpoints(bag["config"], run.targets)
+    braking, statuses = replay_setpoints(bag["config"], run.targets, commands=[(k, "brake")])
+    np.testing.assert_array_equal(braking[:k], tracking[:k])
+    assert np.max(np.abs(braking[k:] - tracking[k:])) > 0
+    assert set(statuses[k:].tolist()) == {SetpointStatus.BRAKING}
+    with pytest.raises(DataError, match="expected one of"):
+        replay_setpoints(bag["config"], run.targets, commands=[(0, "jump")])
 
 
 def test_targets_reproduced_offline(bag: dict) -> None:
@@ -316,10 +336,9 @@ def test_live_model_node_reproduces_recorded_targets(
             },
         )
         nodes.wait_for_nodes([names.MODEL], timeout_s=30.0)
-        nodes.observer()
         player = BagPlayer(
             arrays=arrays,
-            context=nodes._context,
+            context=nodes.observer().context,
             parameter_overrides=[
                 Parameter("bag_path", value=str(path)),
                 Parameter("step_timeout_s", value=10.0),
@@ -341,3 +360,33 @@ def test_live_model_node_reproduces_recorded_targets(
     assert len(player.received) == recorded.stamps_ns.size, "one target per played step"
     differences = motion_differences("target", received, recorded.targets)
     _check(differences, f"live model node fed by the bag player ({elapsed_s:.1f} s)")
+
+
+@pytest.mark.ros
+def test_bag_player_without_a_model_stalls_within_its_timeout(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from rclpy.parameter import Parameter
+
+    from ros_nodes.bag_player import BagPlayer
+    from tests import ros_harness
+
+    monkeypatch.setattr(ros_harness, "TEST_DOMAINS", (170, 189))
+    nodes = ros_harness.NodeSet(tmp_path)
+    player = None
+    try:
+        player = BagPlayer(
+            context=nodes.observer().context,
+            parameter_overrides=[
+                Parameter("bag_path", value=str(BAGS / "feedback")),
+                Parameter("start_timeout_s", value=1.0),
+            ],
+        )
+        nodes.executor.add_node(player)
+        nodes.wait_for(lambda: player.stalled or player.finished, 15.0, "the player to give up")
+        assert player.stalled and player.k == -1 and not player.received
+    finally:
+        if player is not None:
+            nodes.executor.remove_node(player)
+            player.destroy_node()
+        nodes.close()
