@@ -37,6 +37,7 @@ NODES = {
     "supervisor": "supervisor",
     "recorder": "recorder",
     "lockstep_clock": "lockstep",
+    "bag_player": "bag_player",
 }
 """``ros2 run`` executable name -> module of :mod:`ros_nodes` (console scripts in pyproject)."""
 

@@ -39,6 +39,7 @@ NODES = {
     "supervisor": "supervisor",
     "recorder": "recorder",
     "lockstep_clock": "lockstep",
+    "bag_player": "bag_player",
 }
 EXEC_DEPENDS = {
     "rclpy",
