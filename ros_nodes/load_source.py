@@ -7,6 +7,10 @@ and low-pass) and publishes the balance wrench on ``/balance/wrench`` stamped ``
 so the gust starts with the run. Exactly one wrench answers each measured state, whatever the
 kernel status (a non-finite input repeats the last wrench and is reported on diagnostics).
 
+Fault injection (tests and drills): parameters ``inject_nan_wrench_at_s`` (run time; negative:
+off) and ``inject_nan_wrench_count`` make the node publish that many all-NaN wrenches from that
+time on, in place of the kernel's (the kernel itself is unaffected).
+
 A real balance driver replaces this node by publishing ``/balance/wrench`` in the balance frame.
 """
 
@@ -18,7 +22,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from trajectory_msgs.msg import JointTrajectory
 
 from msgs_py import convert, qos, topics
-from ros_nodes import base, names
+from ros_nodes import base, names, params
 from sim_core.errors import HybridTunnelError
 from sim_core.loop import KernelStatus, LoadSourceKernel
 
@@ -49,6 +53,21 @@ class LoadSource(LifecycleNode):
             self.clock_mode = base.declare_clock_mode(self)
             config = base.declare_run_config(self, SECTIONS)
             self._kernel = LoadSourceKernel(config)
+            self._period_s = config.loop.period_s
+            self._inject_at_s = params.declare(
+                self,
+                "inject_nan_wrench_at_s",
+                -1.0,
+                description="fault injection: run time of the first NaN wrench (negative: off)",
+                unit="s",
+            )
+            self._inject_count = params.declare(
+                self,
+                "inject_nan_wrench_count",
+                0,
+                description="fault injection: number of NaN wrenches published",
+                ge=0,
+            )
         except HybridTunnelError as exc:
             return base.configure_failed(self, "configure", exc)
         control = qos.to_rclpy(qos.CONTROL)
@@ -96,6 +115,13 @@ class LoadSource(LifecycleNode):
             self._origin_ns = stamp_ns
         t_s = (stamp_ns - self._origin_ns) * 1e-9
         wrench, status = self._kernel.step(t_s, self._motion[0], self._motion[1], self._motion[2])
+        if self._inject_count and self._inject_at_s >= 0.0:
+            start = self._inject_at_s - 0.5 * self._period_s
+            if start <= t_s < start + self._inject_count * self._period_s:
+                wrench = np.full(6, np.nan)
+                self.get_logger().warning(
+                    f"fault injection: NaN wrench at t = {t_s:.4f} s", throttle_duration_sec=1.0
+                )
         convert.wrench_to_msg(wrench, stamp_ns, out=self._wrench_msg)
         self._publisher.publish(self._wrench_msg)
         self._steps += 1

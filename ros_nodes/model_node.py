@@ -9,6 +9,11 @@ loaded from a saved artifact (parameter ``model_artifact``).
 In lockstep the measured state of stamp ``t_k`` is required: a wrench that arrives before it waits
 for it (topics are not ordered against each other). In realtime the newest measured state is used
 if that of ``t_k`` has not arrived. One target answers each wrench, whatever the kernel status.
+
+Faults (reported once, ERROR on /diagnostics with the time; the supervisor faults and brakes):
+a non-finite or malformed input (the kernel keeps its state and the last target is repeated, so
+the platform holds), and divergence: the kernel's state non-finite or beyond ``state_bound``
+(:class:`sim_core.watchdog.DivergenceWatchdog`; the last finite target is repeated).
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from msgs_py import convert, qos, topics
 from ros_nodes import base, names, params
 from sim_core.errors import HybridTunnelError
 from sim_core.loop import KernelStatus, ModelKernel
+from sim_core.watchdog import DivergenceWatchdog
 
 SECTIONS = ("flight", "gust", "aero", "structure", "model", "loop")
 _MAX_PENDING = 64
@@ -42,7 +48,16 @@ class AeroelasticModel(Node):
             description="saved numerical-substructure model artifact; empty: build from config",
         )
         config = base.declare_run_config(self, SECTIONS)
-        self._kernel = ModelKernel(config, artifact or None)
+        state_bound = params.declare(
+            self,
+            "state_bound",
+            1.0e3,
+            description="largest |state| of the model before it is declared diverged",
+            gt=0.0,
+        )
+        self._kernel = ModelKernel(config, artifact or None, state_bound=state_bound)
+        self._divergence = DivergenceWatchdog(names.MODEL, state_bound)
+        self._fault = ""
         self._exact = self.clock_mode == "lockstep"
         self._measured_acc: OrderedDict[int, np.ndarray] = OrderedDict()
         self._latest_acc = np.zeros(2)
@@ -117,12 +132,22 @@ class AeroelasticModel(Node):
         self._steps += 1
         self._status_counts[status.name] += 1
         if status == KernelStatus.DIVERGED:
-            self.get_logger().error(f"model diverged at t = {t_s:.4f} s", throttle_duration_sec=1.0)
-            self._report(f"model diverged at t = {t_s:.4f} s", convert.DiagnosticLevel.ERROR)
-        elif status != KernelStatus.OK:
-            self._report(f"kernel {status.name} at t = {t_s:.4f} s", convert.DiagnosticLevel.WARN)
+            trip = self._divergence.check(self._kernel.state, stamp_ns, diverged=True)
+            self._latch(f"{trip.message if trip else 'model diverged'}; repeating the last target")
+        elif status == KernelStatus.NONFINITE_INPUT:
+            self._latch(
+                f"non-finite input (balance wrench or measured acceleration) at "
+                f"t = {t_s:.4f} s; repeating the last target"
+            )
         elif self._steps % 500 == 0:
             self.diagnostics.set_values({"steps": self._steps})
+
+    def _latch(self, message: str) -> None:
+        if self._fault:
+            return
+        self._fault = message
+        self.get_logger().error(message)
+        self._report(message, convert.DiagnosticLevel.ERROR)
 
 
 def main(args: list[str] | None = None) -> int:

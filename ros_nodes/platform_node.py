@@ -11,6 +11,21 @@ new time.
   stamped ``t_k`` has arrived (whichever comes last), stamped exactly ``t_{k+1}``. Tick 0 happens
   on the first ``/clock`` while active.
 
+Watchdogs (each reports ERROR on /diagnostics with what and when; the supervisor faults):
+
+- *stale setpoints* (realtime): no setpoint for ``setpoint_timeout_s`` after the first one: the
+  platform *holds*, i.e. it continues the last commanded state along its jerk-limited stop
+  (:class:`sim_core.watchdog.StopTrajectory`) and ignores later setpoints until it is
+  deactivated (the next run). A frozen or dead setpoint publisher therefore never leaves a moving
+  command behind. (In lockstep the tick waits for the setpoint instead; the lockstep clock
+  reports the stall.)
+- *overrun* (realtime): a tick interval longer than ``overrun_max_interval_s``, or more than
+  ``overrun_max_late_fraction`` of the last 1000 ticks late (off by default: see docs/safety.md);
+- *tracking error*: ``|command - measured|`` beyond ``tracking_error_heave_m`` /
+  ``tracking_error_pitch_rad`` for ``tracking_n_consecutive`` ticks (the drive's following-error
+  monitor; a real driver must provide its own);
+- a malformed or non-finite setpoint is refused (the last command is kept) and reported.
+
 A real platform driver replaces this node by publishing and subscribing the same topics.
 """
 
@@ -22,9 +37,16 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
 from msgs_py import convert, qos, topics
-from ros_nodes import base, names
+from ros_nodes import base, names, params
 from sim_core.errors import HybridTunnelError
 from sim_core.platform import Platform, PlatformStatus
+from sim_core.watchdog import (
+    OverrunWatchdog,
+    StaleWatchdog,
+    StopTrajectory,
+    TrackingWatchdog,
+    Trip,
+)
 
 
 class MotionPlatform(LifecycleNode):
@@ -47,6 +69,10 @@ class MotionPlatform(LifecycleNode):
         self._bad_setpoints = 0
         self._joint_state = convert.JointState()
         self._measured = JointTrajectory()
+        self._fault = ""
+        self._hold: StopTrajectory | None = None
+        self._hold_ticks = 0
+        self._steady = base.steady_clock()
         self.diagnostics = base.Diagnostics(self, names.PLATFORM)
         self.diagnostics.update(
             convert.DiagnosticLevel.OK, "unconfigured", {"lifecycle": "unconfigured"}
@@ -62,6 +88,11 @@ class MotionPlatform(LifecycleNode):
             return base.configure_failed(self, "configure", exc)
         self.period_s = config.loop.period_s
         self.period_ns = round(config.loop.period_s * 1e9)
+        try:
+            self._declare_watchdogs(config.loop.period_s)
+        except HybridTunnelError as exc:
+            return base.configure_failed(self, "configure", exc)
+        self._limits = config.platform.limits()
         self._platform = Platform(config.platform)
         control = qos.to_rclpy(qos.CONTROL)
         self._joint_state_pub = self.create_publisher(
@@ -80,8 +111,76 @@ class MotionPlatform(LifecycleNode):
         self._report("inactive")
         return TransitionCallbackReturn.SUCCESS
 
+    def _declare_watchdogs(self, period_s: float) -> None:
+        timeout_s = params.declare(
+            self,
+            "setpoint_timeout_s",
+            0.5,
+            description="realtime: hold (jerk-limited stop) when no setpoint came for this long",
+            unit="s",
+            gt=0.0,
+        )
+        max_interval_s = params.declare(
+            self,
+            "overrun_max_interval_s",
+            0.5,
+            description="realtime: fault when one tick interval is longer than this",
+            unit="s",
+            gt=0.0,
+        )
+        late_fraction = params.declare(
+            self,
+            "overrun_max_late_fraction",
+            1.0,
+            description="realtime: fault when more of the last 1000 ticks are late (1: off)",
+            gt=0.0,
+            le=1.0,
+        )
+        heave_m = params.declare(
+            self,
+            "tracking_error_heave_m",
+            0.02,
+            description="following-error bound of heave",
+            unit="m",
+            gt=0.0,
+        )
+        pitch_rad = params.declare(
+            self,
+            "tracking_error_pitch_rad",
+            0.1,
+            description="following-error bound of pitch",
+            unit="rad",
+            gt=0.0,
+        )
+        n_consecutive = params.declare(
+            self,
+            "tracking_n_consecutive",
+            20,
+            description="ticks in a row beyond the bound before the tracking watchdog trips",
+            ge=1,
+        )
+        self._stale = StaleWatchdog(topics.PLATFORM_SETPOINT, timeout_s)
+        self._overrun = OverrunWatchdog(
+            "platform loop", period_s, max_interval_s, max_late_fraction=late_fraction
+        )
+        self._tracking = TrackingWatchdog((heave_m, pitch_rad), n_consecutive)
+
+    def _trip(self, trip: Trip, reaction: str) -> None:
+        if self._fault:
+            return
+        self._fault = f"{trip.watchdog}: {trip.message}{reaction}"
+        self.get_logger().error(self._fault)
+        self._report("active" if self._active else "inactive")
+
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = True
+        self._fault = ""
+        self._hold = None
+        self._stale.reset()
+        if self.clock_mode == "realtime":  # the first setpoint is due within the timeout too
+            self._stale.arm(self._steady.now().nanoseconds)
+        self._tracking.reset()
+        self._overrun.restart()
         if self.clock_mode == "realtime":
             self._timer = self.create_timer(
                 self.period_s, self._on_timer, clock=base.steady_clock()
@@ -91,6 +190,7 @@ class MotionPlatform(LifecycleNode):
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._active = False
+        self._stale.disarm()
         if self._timer is not None:
             self.destroy_timer(self._timer)
             self._timer = None
@@ -98,15 +198,18 @@ class MotionPlatform(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _report(self, lifecycle: str) -> None:
+        level = convert.DiagnosticLevel.ERROR if self._fault else convert.DiagnosticLevel.OK
         self.diagnostics.update(
-            convert.DiagnosticLevel.OK,
-            lifecycle,
+            level,
+            self._fault or lifecycle,
             {
                 "lifecycle": lifecycle,
                 "ticks": self._k,
                 "saturated_steps": self._saturated_count,
                 "nonfinite_commands": self._nonfinite_count,
                 "bad_setpoints": self._bad_setpoints,
+                "holding": self._hold is not None,
+                "fault": self._fault,
             },
             now=True,
         )
@@ -119,8 +222,17 @@ class MotionPlatform(LifecycleNode):
         except HybridTunnelError as exc:
             self._bad_setpoints += 1
             self.get_logger().error(f"setpoint refused, holding: {exc}", throttle_duration_sec=1.0)
+            if not self._fault:
+                self._fault = f"setpoint refused: {exc} (last command kept)"
+                self._report("active" if self._active else "inactive")
             return
-        self._command[:] = self._setpoint
+        if self.clock_mode == "realtime" and self._active:
+            now = self._steady.now().nanoseconds
+            if not self._stale.armed:
+                self._stale.arm(now)
+            self._stale.feed(now)
+        if self._hold is None:
+            self._command[:] = self._setpoint
         self._have_setpoint = True
         self._setpoint_stamp_ns = convert.header_stamp_ns(msg)
         if self.clock_mode == "lockstep":
@@ -131,6 +243,17 @@ class MotionPlatform(LifecycleNode):
         self._lockstep_tick()
 
     def _on_timer(self) -> None:
+        steady_ns = self._steady.now().nanoseconds
+        trip = self._overrun.tick(steady_ns)
+        if trip is not None:
+            self._trip(trip, "")
+        trip = self._stale.check(steady_ns)
+        if trip is not None and self._hold is None:
+            self._hold = StopTrajectory(
+                self._limits, self._command[0], self._command[1], self._command[2]
+            )
+            self._hold_ticks = 0
+            self._trip(trip, "; holding: jerk-limited stop from the last setpoint")
         self._tick(base.now_ns(self))
 
     def _lockstep_tick(self) -> None:
@@ -154,8 +277,14 @@ class MotionPlatform(LifecycleNode):
             self._command[0] = position
             self._command[1:] = 0.0
         else:
+            if self._hold is not None:
+                self._hold_ticks += 1
+                self._hold.at(self._hold_ticks * self.period_s, self._command)
             m = self._platform.step(self._command[0], self._command[1], self._command[2])
             position, velocity, acceleration = m.position, m.velocity, m.acceleration
+            trip = self._tracking.check(self._command[0], position, stamp_ns)
+            if trip is not None:
+                self._trip(trip, "")
             if m.status == PlatformStatus.SATURATED:
                 self._saturated_count += 1
             elif m.status == PlatformStatus.NONFINITE_COMMAND:

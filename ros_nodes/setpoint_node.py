@@ -2,12 +2,27 @@
 
 On each target (``/model/target`` or the profile player's, stamp ``t_k``) it runs
 :meth:`sim_core.setpoints.SetpointGenerator.update` and publishes the setpoint on
-``/platform/setpoint`` stamped ``t_k``: one setpoint per target, always inside the envelope (a
-malformed or non-finite target brakes, as the generator does for NaN). The supervisor commands
-the mode on :data:`ros_nodes.names.SETPOINT_COMMAND` (latched std_msgs/String): ``track``,
-``brake`` (jerk-limited stop, then hold) or ``return_to_neutral``. Diagnostics report the mode,
-whether the platform command is at rest / at neutral (published at once when that changes) and
-the count of each status.
+``/platform/setpoint`` stamped ``t_k``: one setpoint per target, always inside the envelope. The
+supervisor commands the mode on :data:`ros_nodes.names.SETPOINT_COMMAND` (latched
+std_msgs/String): ``track``, ``brake`` (jerk-limited stop, then hold) or ``return_to_neutral``.
+
+Envelope guard (latched until the next ``track`` command, i.e. the next run): a target the
+generator had to clamp (outside the stroke, velocity or acceleration limit, or whose stop would
+leave the stroke), a non-finite target or a malformed message switches the generator to *brake*
+at once (the setpoint of that update is already the safe one) and reports ERROR on /diagnostics
+with the reason (which axis, which bound, the target, the stamp); the supervisor then faults.
+
+Stale targets (``realtime`` only; in lockstep a missing target stalls the clock instead): if no
+target arrives for ``target_timeout_s`` while tracking, the node brakes on its own, reports
+ERROR, and steps the generator on its own timer at the loop period until the platform command is
+at rest (at neutral when returning to neutral), so a dead or frozen model cannot leave a moving
+command behind. The same timer finishes a commanded brake or return to neutral when the targets
+have stopped.
+
+Configuration is refused (exit code 2) when the worst-case jerk-limited stop of the envelope
+(:func:`sim_core.watchdog.worst_case_stop_s`) is longer than ``stopping_time_s``: that is the
+stopping time an e-stop guarantees. Diagnostics report the mode, whether the command is at rest /
+at neutral, the duration of the last stop (``last_stop_s``, loop time) and status counts.
 """
 
 from __future__ import annotations
@@ -21,11 +36,20 @@ from trajectory_msgs.msg import JointTrajectory
 
 from msgs_py import convert, qos, topics
 from ros_nodes import base, names, params
-from sim_core.errors import HybridTunnelError
-from sim_core.setpoints import SetpointConfig, SetpointGenerator, SetpointMode, SetpointStatus
+from sim_core.errors import ConfigError, HybridTunnelError
+from sim_core.setpoints import (
+    Setpoint,
+    SetpointConfig,
+    SetpointGenerator,
+    SetpointMode,
+    SetpointStatus,
+)
+from sim_core.watchdog import NS, StaleWatchdog, target_violation, worst_case_stop_s
 
 _NAN2 = (math.nan, math.nan)
 _SETPOINT_EXCLUDE = ("period_s", "heave_limits", "pitch_limits")
+_GUARDED = (SetpointStatus.CLAMPED, SetpointStatus.NONFINITE_INPUT)
+"""Statuses that mean the target left the envelope: brake and report."""
 
 
 class SetpointPublisher(Node):
@@ -38,6 +62,31 @@ class SetpointPublisher(Node):
         defaults = SetpointConfig.from_platform(config.platform)
         params.declare_config(self, "setpoint", defaults, exclude=_SETPOINT_EXCLUDE)
         setpoint_config = params.read_config(self, "setpoint", defaults, exclude=_SETPOINT_EXCLUDE)
+        self._limits = config.platform.limits()
+        self.stopping_time_s = params.declare(
+            self,
+            "stopping_time_s",
+            0.15,
+            description="guaranteed stopping time of a brake or e-stop from any state (loop time)",
+            unit="s",
+            gt=0.0,
+        )
+        worst = max(worst_case_stop_s(lim) for lim in self._limits)
+        if worst > self.stopping_time_s:
+            raise ConfigError(
+                f"stopping_time_s = {self.stopping_time_s} s: the platform envelope needs up to "
+                f"{worst:.4f} s for a jerk-limited stop (raise stopping_time_s or the "
+                "acceleration/jerk limits)"
+            )
+        self.target_timeout_s = params.declare(
+            self,
+            "target_timeout_s",
+            0.3,
+            description="realtime: brake when no target arrived for this long while tracking",
+            unit="s",
+            gt=0.0,
+        )
+        self.period_s = config.loop.period_s
         self._generator = SetpointGenerator(setpoint_config)
         self._target = np.zeros((3, 2))
         self._status_counts = {status.name: 0 for status in SetpointStatus}
@@ -46,6 +95,12 @@ class SetpointPublisher(Node):
         self._at_rest = True
         self._at_neutral = True
         self._command = "track"
+        self._fault = ""
+        self._stop_updates: int | None = None
+        self._last_stop_s = 0.0
+        self._steady = base.steady_clock()
+        self._stale = StaleWatchdog(topics.MODEL_TARGET, self.target_timeout_s)
+        self._self_timer = None
         self._setpoint_msg = JointTrajectory()
         control = qos.to_rclpy(qos.CONTROL)
         self._publisher = self.create_publisher(JointTrajectory, topics.PLATFORM_SETPOINT, control)
@@ -56,6 +111,9 @@ class SetpointPublisher(Node):
             self._on_command,
             qos.to_rclpy(names.SETPOINT_COMMAND_QOS),
         )
+        if self.clock_mode == "realtime":
+            period = min(0.02, self.target_timeout_s / 4)
+            self.create_timer(period, self._check_stale, clock=self._steady)
         self.diagnostics = base.Diagnostics(self, names.SETPOINT)
         self._report("configured", convert.DiagnosticLevel.OK)
 
@@ -68,12 +126,33 @@ class SetpointPublisher(Node):
             "at_neutral": self._at_neutral,
             "updates": self._updates,
             "bad_targets": self._bad_targets,
+            "fault": self._fault,
+            "last_stop_s": self._last_stop_s,
+            "stopping_time_s": self.stopping_time_s,
         }
         values.update({f"status_{k.lower()}": v for k, v in self._status_counts.items()})
         return values
 
     def _report(self, message: str, level: convert.DiagnosticLevel) -> None:
         self.diagnostics.update(level, message, self._values(), now=True)
+
+    # --- commands and the guard ----------------------------------------------------------------
+
+    def _set_mode(self, command: str) -> None:
+        was_tracking = self._generator.mode is SetpointMode.TRACKING
+        self._command = command
+        if command == "track":
+            self._generator.resume()
+            self._fault = ""
+            self._stop_updates = None
+            self._stale.disarm()  # armed again by the first target
+            return
+        if command == "brake":
+            self._generator.brake()
+        else:
+            self._generator.return_to_neutral()
+        if was_tracking or self._stop_updates is None:
+            self._stop_updates = self._updates
 
     def _on_command(self, msg: String) -> None:
         command = msg.data
@@ -82,25 +161,51 @@ class SetpointPublisher(Node):
                 f"unknown command {command!r}; expected one of {names.SETPOINT_COMMANDS}"
             )
             return
-        self._command = command
-        if command == "track":
-            self._generator.resume()
-        elif command == "brake":
-            self._generator.brake()
-        else:
-            self._generator.return_to_neutral()
+        self._set_mode(command)
         self.get_logger().info(f"command: {command}")
-        self._report(f"mode {self._generator.mode.value}", self.diagnostics.level)
+        level = convert.DiagnosticLevel.ERROR if self._fault else convert.DiagnosticLevel.OK
+        self._report(self._fault or f"mode {self._generator.mode.value}", level)
+
+    def _trip(self, reason: str) -> None:
+        """Latch a brake with ``reason`` (the first reason stays until the next track)."""
+        if self._fault:
+            return
+        self._fault = reason
+        if self._generator.mode is SetpointMode.TRACKING:
+            self._set_mode("brake")
+        self.get_logger().error(f"{reason}: braking")
+        self._report(f"{reason}: braking", convert.DiagnosticLevel.ERROR)
+
+    # --- targets -------------------------------------------------------------------------------
 
     def _on_target(self, msg: JointTrajectory) -> None:
+        if self.clock_mode == "realtime":
+            now = self._steady.now().nanoseconds
+            if not self._stale.armed and self._command == "track" and not self._fault:
+                self._stale.arm(now)
+            self._stale.feed(now)
+        if self._self_timer is not None:
+            return  # a stop without targets is being stepped on the node's own timer
         stamp_ns = convert.header_stamp_ns(msg)
+        reason = ""
         try:
             target = convert.joint_trajectory_from_msg(msg, out=self._target)
             setpoint, status = self._generator.update(target[0], target[1], target[2])
         except HybridTunnelError as exc:
             self._bad_targets += 1
-            self.get_logger().error(f"target refused, braking: {exc}", throttle_duration_sec=1.0)
+            reason = f"target refused: {exc}"
             setpoint, status = self._generator.update(_NAN2, _NAN2, _NAN2)
+        if status in _GUARDED and not reason:
+            t = self._target
+            reason = (
+                target_violation(self._limits, t[0], t[1], t[2])
+                or "target outside the planning envelope (clamped)"
+            )
+        self._publish(setpoint, status, stamp_ns)
+        if reason:
+            self._trip(f"envelope guard at t = {stamp_ns / NS:.6f} s: {reason}")
+
+    def _publish(self, setpoint: Setpoint, status: SetpointStatus, stamp_ns: int) -> None:
         convert.joint_trajectory_to_msg(
             setpoint.position,
             setpoint.velocity,
@@ -113,19 +218,48 @@ class SetpointPublisher(Node):
         self._status_counts[status.name] += 1
         at_rest = self._generator.at_rest
         at_neutral = self._generator.at_neutral
-        if status == SetpointStatus.NONFINITE_INPUT:
+        if at_rest != self._at_rest or at_neutral != self._at_neutral:
             self._at_rest, self._at_neutral = at_rest, at_neutral
-            self.diagnostics.update(  # throttled: a burst of NaN targets is one status
-                convert.DiagnosticLevel.ERROR, "non-finite target: braking", self._values()
-            )
-        elif at_rest != self._at_rest or at_neutral != self._at_neutral:
-            self._at_rest, self._at_neutral = at_rest, at_neutral
+            if at_rest and self._stop_updates is not None:
+                self._last_stop_s = (self._updates - self._stop_updates) * self.period_s
+                if self._generator.mode is SetpointMode.BRAKING:
+                    self._stop_updates = None
             if self._generator.mode is not SetpointMode.TRACKING:
-                self._report(f"mode {self._generator.mode.value}", self.diagnostics.level)
+                level = self.diagnostics.level
+                self._report(self._fault or f"mode {self._generator.mode.value}", level)
             else:
                 self.diagnostics.set_values(self._values())
         elif self._updates % 500 == 0:
             self.diagnostics.set_values(self._values())
+
+    # --- stale targets (realtime) --------------------------------------------------------------
+
+    def _settled(self) -> bool:
+        if self._generator.mode is SetpointMode.RETURN_TO_NEUTRAL:
+            return self._generator.at_neutral
+        return self._generator.at_rest and self._generator.mode is SetpointMode.BRAKING
+
+    def _check_stale(self) -> None:
+        trip = self._stale.check(self._steady.now().nanoseconds)
+        if trip is None or self._self_timer is not None:
+            return
+        tracking = self._generator.mode is SetpointMode.TRACKING
+        if tracking:
+            self._trip(f"target stale: {trip.message}")
+        if not self._settled():
+            self.get_logger().warning("no targets: stepping the stop on the node's own timer")
+            self._self_timer = self.create_timer(self.period_s, self._self_step, clock=self._steady)
+        else:
+            self._stale.arm(self._steady.now().nanoseconds)  # at rest: nothing to do yet
+
+    def _self_step(self) -> None:
+        setpoint, status = self._generator.update(_NAN2, _NAN2, _NAN2)
+        self._publish(setpoint, status, max(base.now_ns(self), 0))
+        if self._settled() and self._self_timer is not None:
+            self.destroy_timer(self._self_timer)
+            self._self_timer = None
+            self._stale.arm(self._steady.now().nanoseconds)
+            self._report(self._fault or "stopped without targets", self.diagnostics.level)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -16,14 +16,28 @@ response message):
 - ``/supervisor/estop``: from any state: brake (jerk-limited stop, then hold); ends ``done`` with
   reason ``estop`` once at rest, or stays ``fault`` if it was.
 
-Watchdogs while running or stopping, each leading to ``fault`` with a reason and the
-``fault_reaction`` (default ``brake``): no ``/balance/wrench`` for ``wrench_timeout_s`` (node
-clock: sim time in lockstep), a required node leaving the graph, an ERROR status on /diagnostics
-from a required node (e.g. a lockstep stall, a diverged model, non-finite targets), activation
-or stopping not completed in time.
+Watchdogs while activating, running or stopping, each leading to ``fault`` with a reason (what and
+when) and the ``fault_reaction`` (default ``brake``, a jerk-limited stop and hold):
+
+- no ``/balance/wrench`` for ``wrench_timeout_s`` (node clock; default 10 loop periods of sim time
+  in lockstep, 0.25 s in realtime, see docs/safety.md), or a non-finite wrench;
+- a required node silent on /diagnostics for ``heartbeat_timeout_s`` (steady clock; every node
+  reports at least every 0.5 s): a node killed (SIGKILL) or frozen (SIGSTOP) is caught here long
+  before DDS drops it from the graph;
+- a required node leaving the graph;
+- an ERROR status on /diagnostics from a required node (the setpoint publisher's envelope guard
+  and stale targets, the platform's stale setpoints, overruns and tracking error, a diverged
+  model or a non-finite input, a lockstep stall);
+- activation or stopping not completed in time, or an e-stop whose stop took longer than the
+  setpoint publisher's ``stopping_time_s`` (loop time, as the setpoint publisher measures it).
+
+Start and arm are refused unless every required node is in the graph, configured and reporting
+(a diagnostics status within ``heartbeat_timeout_s``).
 """
 
 from __future__ import annotations
+
+import math
 
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
@@ -33,10 +47,13 @@ from std_srvs.srv import Trigger
 
 from msgs_py import convert, qos, topics
 from ros_nodes import base, names, params
+from sim_core.watchdog import NS, StaleWatchdog
 
 _MODES = ("feedback", "feedforward")
 _REACTIONS = ("brake", "return_to_neutral")
 _CONFIGURED = ("inactive", "active", "configured")
+_FIRST_WRENCH_GRACE_S = 2.0
+"""Node-clock time the first balance wrench may take after ``running`` (the loop closing)."""
 
 
 class Supervisor(Node):
@@ -55,11 +72,22 @@ class Supervisor(Node):
             default_nodes,
             description="nodes that must be up and configured to start, and stay up",
         )
+        config = base.declare_run_config(self, ("loop",))
+        default_timeout_s = 10 * config.loop.period_s if self.clock_mode == "lockstep" else 0.25
         self.wrench_timeout_s = params.declare(
             self,
             "wrench_timeout_s",
-            0.5,
-            description="fault when no balance wrench arrived for this long (node clock)",
+            default_timeout_s,
+            description="fault when no balance wrench arrived for this long (node clock; "
+            "default 10 periods in lockstep, 0.25 s in realtime)",
+            unit="s",
+            gt=0.0,
+        )
+        self.heartbeat_timeout_s = params.declare(
+            self,
+            "heartbeat_timeout_s",
+            3.0,
+            description="fault when a required node sent no diagnostics for this long (steady)",
             unit="s",
             gt=0.0,
         )
@@ -114,6 +142,11 @@ class Supervisor(Node):
         self._last_wrench_ns: int | None = None
         self._lockstep_finished = False
         self._steady = base.steady_clock()
+        self._last_seen_ns: dict[str, int] = {}
+        self._heartbeats = {
+            node: StaleWatchdog(f"{node} diagnostics", self.heartbeat_timeout_s)
+            for node in self.required
+        }
         self._state_pub = self.create_publisher(
             String, topics.SUPERVISOR_STATE, qos.to_rclpy(qos.LATCHED)
         )
@@ -163,8 +196,11 @@ class Supervisor(Node):
             {"lifecycle": "configured", "state": state, "mode": self.mode, "reason": reason},
             now=True,
         )
-        log = self.get_logger().error if state == names.FAULT else self.get_logger().info
-        log(f"state {text}")
+        # rclpy refuses one call site logging at two severities: one call per severity
+        if state == names.FAULT:
+            self.get_logger().error(f"state {text}")
+        else:
+            self.get_logger().info(f"state {text}")
 
     def _command(self, command: str) -> None:
         msg = String()
@@ -174,6 +210,8 @@ class Supervisor(Node):
     def _fault(self, reason: str) -> None:
         if self.state == names.FAULT:
             return
+        for heartbeat in self._heartbeats.values():
+            heartbeat.disarm()
         self._command(self.fault_reaction)
         self._activating = []
         self._set_state(names.FAULT, reason)
@@ -198,6 +236,17 @@ class Supervisor(Node):
         unconfigured = self._unconfigured_nodes()
         if unconfigured:
             return "nodes not configured: " + ", ".join(unconfigured)
+        now = self._steady.now().nanoseconds
+        silent = [
+            node
+            for node in self.required
+            if now - self._last_seen_ns.get(node, -(2**62)) > self.heartbeat_timeout_s * NS
+        ]
+        if silent:
+            return (
+                f"nodes not reporting (no diagnostics for {self.heartbeat_timeout_s} s): "
+                + ", ".join(silent)
+            )
         return ""
 
     # --- services ----------------------------------------------------------------------------
@@ -244,6 +293,8 @@ class Supervisor(Node):
             and self._node_status.get(node, {}).get("lifecycle") != "active"
         ]
         self._activation_started_ns = self._steady.now().nanoseconds
+        for node, heartbeat in self._heartbeats.items():
+            heartbeat.arm(self._last_seen_ns.get(node, self._activation_started_ns))
         self._activate_next()
         response.success = True
         response.message = "starting" + (
@@ -315,6 +366,16 @@ class Supervisor(Node):
 
     def _on_wrench(self, msg: convert.WrenchStamped) -> None:
         self._last_wrench_ns = base.now_ns(self)
+        w = msg.wrench
+        values = (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z)
+        if self.state in (names.RUNNING, names.STOPPING) and not all(
+            math.isfinite(x) for x in values
+        ):
+            stamp_ns = convert.header_stamp_ns(msg)
+            self._fault(
+                f"balance wrench non-finite (stamp t = {stamp_ns / NS:.6f} s): "
+                f"{[float(x) for x in values]}"
+            )
 
     def _on_diagnostics(self, msg: convert.DiagnosticArray) -> None:
         for status in msg.status:
@@ -322,6 +383,10 @@ class Supervisor(Node):
             node = record.name
             if node == names.SUPERVISOR:
                 continue
+            seen_ns = self._steady.now().nanoseconds
+            self._last_seen_ns[node] = seen_ns
+            if node in self._heartbeats:
+                self._heartbeats[node].feed(seen_ns)
             self._node_status[node] = record.values
             self._node_level[node] = int(record.level)
             if node == names.LOCKSTEP and record.values.get("finished") == "True":
@@ -342,6 +407,15 @@ class Supervisor(Node):
         if self._lockstep_finished:
             self._finish_stop("lockstep clock finished (sim time stopped)")
         elif status.get("command") == self._stop_command and status.get(key) == "True":
+            if self._stop_command == "brake" and status.get("fault", "") == "":
+                took_s = float(status.get("last_stop_s", "0") or 0.0)
+                limit_s = float(status.get("stopping_time_s", "inf") or math.inf)
+                if took_s > limit_s + 1e-9:
+                    self._fault(
+                        f"{self.reason}: the stop took {took_s:.4f} s of loop time, beyond the "
+                        f"stopping time {limit_s} s"
+                    )
+                    return
             self._finish_stop(f"platform command {key.replace('_', ' ')}")
 
     def _finish_stop(self, detail: str) -> None:
@@ -356,6 +430,16 @@ class Supervisor(Node):
 
     def _watchdog(self) -> None:
         steady_now = self._steady.now().nanoseconds
+        if self.state in (names.RUNNING, names.STOPPING) or self._activating:
+            for heartbeat in self._heartbeats.values():
+                trip = heartbeat.check(steady_now)
+                if trip is not None:
+                    node = trip.subject.split(" ")[0]
+                    self._fault(
+                        f"{node}: no diagnostics for {heartbeat.age_ns(steady_now) / NS:.1f} s "
+                        f"(heartbeat timeout {self.heartbeat_timeout_s} s): node dead or frozen"
+                    )
+                    return
         if self._activating:
             waited_s = (steady_now - self._activation_started_ns) * 1e-9
             if waited_s > self.activation_timeout_s:
@@ -375,13 +459,16 @@ class Supervisor(Node):
             if names.LOAD_SOURCE not in self.required:
                 return
             reference = self._last_wrench_ns
-            if reference is None:
+            timeout_s = self.wrench_timeout_s
+            if reference is None:  # the first wrench: the loop may take a moment to close
                 reference = self._run_start_ns
-            stale_s = (base.now_ns(self) - reference) * 1e-9
-            if stale_s > self.wrench_timeout_s:
+                timeout_s = max(timeout_s, _FIRST_WRENCH_GRACE_S)
+            now_ns = base.now_ns(self)
+            stale_s = (now_ns - reference) * 1e-9
+            if stale_s > timeout_s:
                 self._fault(
-                    f"balance wrench stale: none for {stale_s:.3f} s "
-                    f"(timeout {self.wrench_timeout_s} s)"
+                    f"balance wrench stale: none for {stale_s:.3f} s (timeout {timeout_s} s, "
+                    f"at t = {now_ns / NS:.6f} s): load source or balance silent"
                 )
 
     def _graph_watchdog(self) -> None:
