@@ -68,3 +68,16 @@ def test_config_check_command(tmp_path):
         check=False,
     )
     assert result.returncode == 2 and "aircraft" in result.stderr and "missing" in result.stderr
+
+
+def test_limits_tighter_than_the_gust_needs_are_refused():
+    from sim_core.preflight import check_envelope
+
+    config = load_run_config()
+    need = check_envelope(config)["heave_m"]["max_abs_rate"]  # the default fits
+    tight = with_changes(config, platform={"heave_limits": {"max_velocity": 0.5 * need}})
+    with pytest.raises(ConfigError) as info:
+        check_envelope(tight)
+    message = str(info.value)
+    assert "platform.heave_limits.max_velocity" in message
+    assert f"{need:.4g}" in message and f"{0.5 * need:.4g}" in message

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from ros_nodes.cli.common import load_any_config
+from sim_core.preflight import check_envelope
 from sim_core.run_config import run_config_text, schema_markdown
 
 
@@ -32,7 +33,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 def run(args: argparse.Namespace) -> int:
     if args.check is not None:
         config = load_any_config(args.check)
-        print(f"{args.check}: valid ({config.wing.name} at {config.flight.speed_m_s:g} m/s)")
+        envelope = check_envelope(config)
+        print(
+            f"{args.check}: valid ({config.wing.name} at {config.flight.speed_m_s:g} m/s); "
+            f"the gust needs heave {envelope['heave_m']['max_abs']:.3g} m, "
+            f"pitch {envelope['pitch_rad']['max_abs']:.3g} rad of stroke"
+        )
     elif args.show is not None:
         print(run_config_text(load_any_config(Path(args.show) if args.show else None)), end="")
     else:

@@ -34,6 +34,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def handle(args: argparse.Namespace) -> int:
     from ros_nodes.launcher import RunOptions, launch
+    from sim_core.preflight import check_envelope
+    from sim_core.run_config import load_run_config
+
+    if args.mode == "feedback":  # refuse before anything moves: the gust must fit the platform
+        check_envelope(load_run_config(args.config))
 
     options = RunOptions(
         mode=args.mode,
