@@ -187,3 +187,25 @@ def test_lifted_simulation_equals_the_stepper():
     np.testing.assert_allclose(
         simulate_lifted(model, u, block=64), simulate(model, u), rtol=0, atol=1e-9
     )
+
+
+def test_artifact_of_another_format_version_is_refused(tmp_path):
+    import json
+
+    model = StateSpace(
+        np.array([[-1.0]]),
+        np.ones((1, 1)),
+        np.ones((1, 1)),
+        np.zeros((1, 1)),
+        ("u",),
+        ("y",),
+        ("x",),
+    )
+    path = save_model(model, tmp_path / "m.npz", kind="test", version="1")
+    archive = dict(np.load(path, allow_pickle=False))
+    meta = json.loads(str(archive["meta"]))
+    meta["format_version"] = 99
+    archive["meta"] = np.array(json.dumps(meta))
+    np.savez(tmp_path / "future.npz", **archive)
+    with pytest.raises(DataError, match="format version 99; this software reads version 1"):
+        load_model(tmp_path / "future.npz")
