@@ -10,24 +10,30 @@ with the stamp of the input they answer, so a step's messages all carry ``t_k``.
 from __future__ import annotations
 
 import dataclasses
+import gc
+import os
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.node import Node
 
 from msgs_py import convert, qos, topics
 from ros_nodes import params
-from sim_core.errors import HybridTunnelError
+from ros_nodes.executor import LeanExecutor
+from sim_core.errors import ConfigError, HybridTunnelError
 from sim_core.run_config import RunConfig, load_run_config
 
 CLOCK_MODES = ("realtime", "lockstep")
 DIAGNOSTICS_PERIOD_S = 0.5
+EXECUTOR_ENV = "HYBRID_TUNNEL_EXECUTOR"
+"""Environment variable choosing the executor of :func:`main`: ``lean`` (default,
+:class:`LeanExecutor`) or ``rclpy`` (rclpy's own ``SingleThreadedExecutor``, for comparison)."""
 
 
 def steady_clock() -> Clock:
@@ -36,8 +42,14 @@ def steady_clock() -> Clock:
 
 
 def now_ns(node: Node) -> int:
-    """The node's time in ns (sim time in lockstep, system time in realtime)."""
-    return int(node.get_clock().now().nanoseconds)
+    """The node's time in ns (sim time in lockstep, system time in realtime).
+
+    Reads the clock handle directly: ``Clock.now()`` builds and validates a ``Time`` object,
+    a noticeable cost in callbacks that run a thousand times a second.
+    """
+    handle = node.get_clock().handle
+    with handle:
+        return int(handle.get_now().nanoseconds)
 
 
 def declare_clock_mode(node: Node) -> str:
@@ -150,6 +162,49 @@ class ConfigureError(HybridTunnelError):
     exit_code = 2
 
 
+def make_executor(context: Any = None) -> Executor:
+    """The executor a node process spins: :class:`~ros_nodes.executor.LeanExecutor`, or rclpy's
+    ``SingleThreadedExecutor`` when :data:`EXECUTOR_ENV` is ``rclpy``."""
+    choice = os.environ.get(EXECUTOR_ENV, "lean").strip().lower()
+    if choice == "rclpy":
+        return SingleThreadedExecutor(context=context)
+    if choice not in ("", "lean"):
+        raise ConfigError(f"{EXECUTOR_ENV} = {choice!r}: expected lean or rclpy")
+    return LeanExecutor(context=context)
+
+
+WAKE_INTERVAL_PARAMETER = "executor_wake_interval_s"
+
+
+def declare_wake_interval(node: Node) -> float:
+    """The ``executor_wake_interval_s`` parameter of every node (see :class:`LeanExecutor`)."""
+    if node.has_parameter(WAKE_INTERVAL_PARAMETER):
+        return float(node.get_parameter(WAKE_INTERVAL_PARAMETER).value)
+    return params.declare(
+        node,
+        WAKE_INTERVAL_PARAMETER,
+        0.0,
+        description="shortest wall time between two wake-ups of the node's executor; 0: wake "
+        "on every event. A node off the control path (recorder, supervisor) batches its "
+        "messages this way instead of waking once per message",
+        unit="s",
+        ge=0.0,
+        le=0.1,
+    )
+
+
+def settle_garbage_collector() -> None:
+    """Move everything built at start-up out of the collector's reach (``gc.freeze``).
+
+    A node allocates its message, kernel and parameter objects once; afterwards the cyclic
+    collector would rescan those tens of thousands of objects on every full collection, a pause
+    of milliseconds inside the loop. Frozen objects are never scanned (nor freed, which they are
+    not meant to be); objects allocated per message are short-lived and stay collectable.
+    """
+    gc.collect()
+    gc.freeze()
+
+
 def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Init rclpy, build the node, (configure it if managed), spin, then destroy and shut down.
 
@@ -167,8 +222,12 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
             result = node.trigger_configure()
             if result != TransitionCallbackReturn.SUCCESS:
                 raise ConfigureError(f"{node.get_name()}: configure failed (see the log)")
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
+        wake_interval_s = declare_wake_interval(node)
+        if isinstance(executor, LeanExecutor):
+            executor.wake_interval_s = wake_interval_s
         executor.add_node(node)
+        settle_garbage_collector()
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

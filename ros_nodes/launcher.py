@@ -44,6 +44,11 @@ from sim_core.errors import ConfigError, HybridTunnelError
 DOMAIN_RANGE = (100, 169)
 """Domain ids the launcher picks from (tests use their own range; 0..232 are valid)."""
 LOCK_DIR = Path(tempfile.gettempdir()) / "hybrid_tunnel_domains"
+WAKE_INTERVALS_S = {names.RECORDER: 0.02, names.SUPERVISOR: 0.005}
+"""``executor_wake_interval_s`` of the nodes off the control path (:mod:`ros_nodes.executor`):
+the recorder (1000-deep histories, so 1 s of slack) and the supervisor (its watchdog timers run at
+20 Hz and see the wake-up's messages first) handle their messages in batches instead of waking,
+and preempting the loop's processes, once per message."""
 
 
 class RunError(HybridTunnelError):
@@ -231,8 +236,15 @@ def run_params(options: RunOptions, bag: Path, duration_s: float) -> dict[str, A
     }
     document: dict[str, Any] = {"/**": {"ros__parameters": common}}
     per_node: dict[str, dict[str, Any]] = {
-        names.RECORDER: {"bag_path": str(bag.resolve()), "mode": options.mode},
-        names.SUPERVISOR: {"mode": options.mode},
+        names.RECORDER: {
+            "bag_path": str(bag.resolve()),
+            "mode": options.mode,
+            "executor_wake_interval_s": WAKE_INTERVALS_S[names.RECORDER],
+        },
+        names.SUPERVISOR: {
+            "mode": options.mode,
+            "executor_wake_interval_s": WAKE_INTERVALS_S[names.SUPERVISOR],
+        },
         names.LOCKSTEP: {"duration_s": float(duration_s), "use_sim_time": False},
     }
     if options.profile is not None:
