@@ -53,7 +53,7 @@ def main() -> None:
         for k in range(n):
             kernel.step(k * dt, wrench, acc)
         per_step.append((time.perf_counter() - start) / n)
-    stepper_model = kernel._stepper.model  # noqa: SLF001 (the benchmark looks inside)
+    stepper_model = kernel._stepper.model
     stepper = DiscreteStepper(stepper_model)
     u_sub = np.zeros(len(stepper_model.input_names))
     bare_model = []
