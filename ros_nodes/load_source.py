@@ -39,6 +39,7 @@ class LoadSource(LifecycleNode):
         self._active = False
         self._motion = np.zeros((3, 2))
         self._origin_ns: int | None = None
+        self._last_stamp_ns = -1
         self._steps = 0
         self._bad_inputs = 0
         self._status_counts = {status.name: 0 for status in KernelStatus}
@@ -82,6 +83,7 @@ class LoadSource(LifecycleNode):
         assert self._kernel is not None
         self._kernel.reset()
         self._origin_ns = None
+        self._last_stamp_ns = -1
         self._active = True
         self._report("active", convert.DiagnosticLevel.OK)
         return TransitionCallbackReturn.SUCCESS
@@ -105,6 +107,11 @@ class LoadSource(LifecycleNode):
         if not self._active or self._kernel is None:
             return
         stamp_ns = convert.header_stamp_ns(msg)
+        if stamp_ns <= self._last_stamp_ns:  # a repeated (or older) state: answer it again
+            if stamp_ns == self._last_stamp_ns:
+                self._publisher.publish(self._wrench_msg)
+            return
+        self._last_stamp_ns = stamp_ns
         try:
             convert.joint_trajectory_from_msg(msg, out=self._motion)
         except HybridTunnelError as exc:

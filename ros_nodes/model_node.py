@@ -65,6 +65,7 @@ class AeroelasticModel(Node):
         self._motion = np.zeros((3, 2))
         self._wrench = np.zeros(6)
         self._origin_ns: int | None = None
+        self._last_stamp_ns = -1
         self._steps = 0
         self._bad_inputs = 0
         self._status_counts = {status.name: 0 for status in KernelStatus}
@@ -103,6 +104,10 @@ class AeroelasticModel(Node):
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         stamp_ns = convert.header_stamp_ns(msg)
+        if stamp_ns <= self._last_stamp_ns:  # a repeated (or older) wrench: answer it again
+            if stamp_ns == self._last_stamp_ns:
+                self._publisher.publish(self._target_msg)
+            return
         try:
             wrench = convert.wrench_from_msg(msg, out=self._wrench)
         except HybridTunnelError as exc:
@@ -121,6 +126,7 @@ class AeroelasticModel(Node):
         self._step(stamp_ns, wrench, acc)
 
     def _step(self, stamp_ns: int, wrench: np.ndarray, acc: np.ndarray) -> None:
+        self._last_stamp_ns = stamp_ns
         if self._origin_ns is None:
             self._origin_ns = stamp_ns
         t_s = (stamp_ns - self._origin_ns) * 1e-9

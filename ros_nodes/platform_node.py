@@ -26,6 +26,10 @@ Watchdogs (each reports ERROR on /diagnostics with what and when; the supervisor
   monitor; a real driver must provide its own);
 - a malformed or non-finite setpoint is refused (the last command is kept) and reported.
 
+In lockstep, when ``/clock`` is re-sent while the *first* step has waited more than 1 s, the first
+measured state is published again (a subscription matched just after it would otherwise stall the
+run; the nodes answer a repeated stamp with their previous output, so this is idempotent).
+
 A real platform driver replaces this node by publishing and subscribing the same topics.
 """
 
@@ -47,6 +51,9 @@ from sim_core.watchdog import (
     TrackingWatchdog,
     Trip,
 )
+
+_REPUBLISH_AFTER_S = 1.0
+"""Lockstep: wall time the first step may wait before the first measured state is sent again."""
 
 
 class MotionPlatform(LifecycleNode):
@@ -73,6 +80,7 @@ class MotionPlatform(LifecycleNode):
         self._hold: StopTrajectory | None = None
         self._hold_ticks = 0
         self._steady = base.steady_clock()
+        self._first_tick_steady_ns = 0
         self.diagnostics = base.Diagnostics(self, names.PLATFORM)
         self.diagnostics.update(
             convert.DiagnosticLevel.OK, "unconfigured", {"lifecycle": "unconfigured"}
@@ -239,7 +247,16 @@ class MotionPlatform(LifecycleNode):
             self._lockstep_tick()
 
     def _on_clock(self, msg: Clock) -> None:
-        self._clock_ns = max(self._clock_ns, convert.clock_from_msg(msg))
+        clock_ns = convert.clock_from_msg(msg)
+        resent = clock_ns == self._clock_ns
+        self._clock_ns = max(self._clock_ns, clock_ns)
+        if resent and self._k == 1 and self._setpoint_stamp_ns != self._last_stamp_ns:
+            waited_ns = self._steady.now().nanoseconds - self._first_tick_steady_ns
+            if waited_ns > _REPUBLISH_AFTER_S * 1e9:
+                # the first step still waits: our first measured state was probably lost (a
+                # subscription matched just after it); send it again. The nodes answer a
+                # repeated stamp with their previous output, so this is idempotent.
+                self._measured_pub.publish(self._measured)
         self._lockstep_tick()
 
     def _on_timer(self) -> None:
@@ -296,6 +313,8 @@ class MotionPlatform(LifecycleNode):
         self._joint_state_pub.publish(self._joint_state)
         self._measured_pub.publish(self._measured)
         self._last_stamp_ns = stamp_ns
+        if self._k == 0:
+            self._first_tick_steady_ns = self._steady.now().nanoseconds
         self._k += 1
         if self._k % 500 == 0:
             self.diagnostics.set_values(

@@ -95,6 +95,7 @@ class SetpointPublisher(Node):
         self._at_rest = True
         self._at_neutral = True
         self._command = "track"
+        self._last_stamp_ns = -1
         self._fault = ""
         self._stop_updates: int | None = None
         self._last_stop_s = 0.0
@@ -187,6 +188,11 @@ class SetpointPublisher(Node):
         if self._self_timer is not None:
             return  # a stop without targets is being stepped on the node's own timer
         stamp_ns = convert.header_stamp_ns(msg)
+        if self.clock_mode == "lockstep" and stamp_ns <= self._last_stamp_ns:
+            if stamp_ns == self._last_stamp_ns:  # a repeated target: the same answer again
+                self._publisher.publish(self._setpoint_msg)
+            return
+        self._last_stamp_ns = stamp_ns
         reason = ""
         try:
             target = convert.joint_trajectory_from_msg(msg, out=self._target)
