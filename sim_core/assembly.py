@@ -35,6 +35,7 @@ about the root; its (F_z, M_y) part equals :math:`-f_r`.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass
 
@@ -280,17 +281,7 @@ def platform_wing(parts: Parts) -> StateSpace:
 def clamped_wing(parts: Parts) -> StateSpace:
     """Cut 1: the root fixed; gust in, wrench (root loads) and tip out."""
     model = platform_wing(parts).select(inputs=[GUST_WING])
-    return StateSpace(
-        model.a,
-        model.b,
-        model.c,
-        model.d,
-        model.input_names,
-        model.output_names,
-        model.state_names,
-        None,
-        _meta(parts, "clamped_wing"),
-    )
+    return dataclasses.replace(model, metadata=_meta(parts, "clamped_wing"))
 
 
 def instantaneous_wing_mass(parts: Parts) -> FloatArray:

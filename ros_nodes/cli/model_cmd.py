@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 from ros_nodes.cli.common import load_any_config
@@ -34,16 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 def run_export(args: argparse.Namespace) -> int:
     config = load_any_config(args.config)
     model = numerical_substructure(build_parts(config))
-    model = type(model)(
-        model.a,
-        model.b,
-        model.c,
-        model.d,
-        model.input_names,
-        model.output_names,
-        model.state_names,
-        None,
-        {**model.metadata, "config": run_config_text(config)},
+    model = dataclasses.replace(
+        model, metadata={**model.metadata, "config": run_config_text(config)}
     )
     save_model(model, args.out, kind=SUBSTRUCTURE_KIND, version=__version__)
     print(f"wrote {args.out}: {model.n_states} states, inputs {', '.join(model.input_names)}")
