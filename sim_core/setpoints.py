@@ -329,7 +329,8 @@ class _Axis:
         inp.target_acceleration = [a_t]
         try:
             result = self.otg.calculate(inp, self.scratch)
-        except RuckigError:
+        except (RuckigError, ValueError):
+            # ValueError: the binding met a result code it has no enum value for (e.g. -101)
             return False
         return result in (Result.Working, Result.Finished)
 

@@ -2,11 +2,13 @@
 
 A real setpoint publisher process gets, one at a time, targets drawn from a mix of plausible
 motion, steps, huge values, NaN and Inf components, exponentially growing (diverging-model)
-ramps, repeated stale targets and malformed messages. The test re-commands ``track`` every few
-dozen targets (so the guard is hit again and again, from moving states) and checks every published
-setpoint: inside the stroke, velocity and acceleration limits, finite-difference jerk within the
-limit between consecutive setpoints, and a jerk-limited stop from it that stays in the stroke. It
-also checks that the node answered every target and reported the envelope guard on /diagnostics.
+ramps, repeated stale targets and malformed messages. Whenever the envelope guard has tripped,
+the test lets it brake for two targets and commands ``track`` again, so the guard is hit again
+and again from moving and braking states and the generator's own clamping is exercised. Every
+published setpoint is checked: inside the stroke, velocity and acceleration limits,
+finite-difference jerk within the limit between consecutive setpoints, and a jerk-limited stop
+from it that stays in the stroke. The node must answer every target and report the envelope
+guard on /diagnostics.
 """
 
 from __future__ import annotations
@@ -27,8 +29,9 @@ from tests.test_faults import FaultNodes
 pytestmark = pytest.mark.ros
 
 SEEDS = (11, 12, 13)
-N_TARGETS = 360
-RESUME_EVERY = 40
+N_TARGETS = 600
+BRAKE_TARGETS = 2
+"""Targets answered while braking before the test commands ``track`` again."""
 PERIOD_S = 0.001
 LIMITS = (AxisLimits.heave_default(), AxisLimits.pitch_default())
 
@@ -36,11 +39,16 @@ LIMITS = (AxisLimits.heave_default(), AxisLimits.pitch_default())
 def garbage(rng: np.random.Generator, k: int, state: dict[str, Any]) -> tuple[Any, ...] | None:
     """One target ``(positions, velocities, accelerations)``, or None for a malformed message."""
     kind = state.setdefault("kind", "smooth")
-    if k % 20 == 0:
+    if k >= state.get("k_next", 0):  # a new kind of garbage for 10 to 200 targets
         state["kind"] = kind = str(
-            rng.choice(["smooth", "step", "huge", "nonfinite", "diverging", "stale", "malformed"])
+            rng.choice(
+                ["smooth", "step", "edge", "huge", "nonfinite", "diverging", "stale", "malformed"]
+            )
         )
         state["k0"] = k
+        state["k_next"] = k + int(rng.integers(10, 200))
+        state.pop("stale", None)
+        state["edge"] = rng.uniform(0.9, 1.6, 2) * rng.choice([-1, 1], 2)
     stroke = np.array([LIMITS[0].stroke_max, LIMITS[1].stroke_max])
     t = k * PERIOD_S
     if kind == "smooth":
@@ -49,6 +57,9 @@ def garbage(rng: np.random.Generator, k: int, state: dict[str, Any]) -> tuple[An
         return p, 0.5 * stroke * w * math.cos(w * t), -0.5 * stroke * w * w * math.sin(w * t)
     if kind == "step":
         return rng.uniform(-2, 2, 2) * stroke, rng.uniform(-5, 5, 2), rng.uniform(-300, 300, 2)
+    if kind == "edge":  # towards or beyond a stroke end, still moving
+        edge = state["edge"] * stroke
+        return edge, np.sign(edge) * rng.uniform(0, 1.2, 2), np.zeros(2)
     if kind == "huge":
         scale = 10.0 ** rng.integers(3, 300)
         return rng.choice([-1, 1], 2) * scale, rng.normal(size=2) * scale, np.zeros(2)
@@ -153,9 +164,12 @@ def test_garbage_targets_never_leave_the_envelope(tmp_path: Path) -> None:
         for seed in SEEDS:
             rng = np.random.default_rng(seed)
             state: dict[str, Any] = {}
+            braked = 0
             for k in range(N_TARGETS):
-                if k % RESUME_EVERY == 0:
+                braked = braked + 1 if status.get("fault") else 0
+                if k == 0 or braked > BRAKE_TARGETS:
                     track()
+                    braked = 0
                 target = garbage(rng, k, state)
                 if target is None:
                     msg = _malformed(rng)
