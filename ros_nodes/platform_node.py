@@ -123,7 +123,7 @@ class MotionPlatform(LifecycleNode):
         timeout_s = params.declare(
             self,
             "setpoint_timeout_s",
-            0.5,
+            1.0,
             description="realtime: hold (jerk-limited stop) when no setpoint came for this long",
             unit="s",
             gt=0.0,

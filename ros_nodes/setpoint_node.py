@@ -81,7 +81,7 @@ class SetpointPublisher(Node):
         self.target_timeout_s = params.declare(
             self,
             "target_timeout_s",
-            0.3,
+            0.75,
             description="realtime: brake when no target arrived for this long while tracking",
             unit="s",
             gt=0.0,

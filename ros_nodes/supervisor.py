@@ -20,7 +20,7 @@ Watchdogs while activating, running or stopping, each leading to ``fault`` with 
 when) and the ``fault_reaction`` (default ``brake``, a jerk-limited stop and hold):
 
 - no ``/balance/wrench`` for ``wrench_timeout_s`` (node clock; default 10 loop periods of sim time
-  in lockstep, 0.25 s in realtime, see docs/safety.md), or a non-finite wrench;
+  in lockstep, 0.5 s in realtime, see docs/safety.md), or a non-finite wrench;
 - a required node silent on /diagnostics for ``heartbeat_timeout_s`` (steady clock; every node
   reports at least every 0.5 s): a node killed (SIGKILL) or frozen (SIGSTOP) is caught here long
   before DDS drops it from the graph;
@@ -73,13 +73,13 @@ class Supervisor(Node):
             description="nodes that must be up and configured to start, and stay up",
         )
         config = base.declare_run_config(self, ("loop",))
-        default_timeout_s = 10 * config.loop.period_s if self.clock_mode == "lockstep" else 0.25
+        default_timeout_s = 10 * config.loop.period_s if self.clock_mode == "lockstep" else 0.5
         self.wrench_timeout_s = params.declare(
             self,
             "wrench_timeout_s",
             default_timeout_s,
             description="fault when no balance wrench arrived for this long (node clock; "
-            "default 10 periods in lockstep, 0.25 s in realtime)",
+            "default 10 periods in lockstep, 0.5 s in realtime)",
             unit="s",
             gt=0.0,
         )

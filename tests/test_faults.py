@@ -41,6 +41,8 @@ FAULT_DOMAINS = (190, 219)
 """Domain ids of these tests (inside the tests' range of :mod:`tests.ros_harness`)."""
 NOISE_SIGMAS = 6.0
 REALTIME_GUST_START_S = 600.0
+ESTOP_AT_S = 0.25
+"""Sim time of the estop: in the default 1-cosine gust (0.2 to 0.3 s)."""
 
 
 class FaultNodes(NodeSet):
@@ -280,8 +282,12 @@ def test_kill_model_mid_run(tmp_path: Path) -> None:
         rig.kill(names.MODEL)
         rig.wait_state((names.FAULT,), 20.0)
         reason = _reason(rig)
-        assert names.SETPOINT in reason and "target stale" in reason, reason
-        assert topics.MODEL_TARGET in reason, reason
+        # Either watchdog may see it first: the targets stop at once, and the killed model's
+        # reliable readers (alive in DDS until their lease ends) slow the platform's and the
+        # load source's publishers, so the wrench may go stale as well.
+        assert (
+            names.SETPOINT in reason and "target stale" in reason and topics.MODEL_TARGET in reason
+        ) or "balance wrench stale" in reason, reason
         # the setpoint publisher finished the stop on its own timer: the command is at rest
         rig.wait_for(lambda: _setpoint_at_rest(rig), 20.0, "setpoint command at rest")
         rig.finish()
@@ -344,10 +350,11 @@ def test_nan_wrench_burst(tmp_path: Path) -> None:
 
 @pytest.mark.timeout(150)
 def test_estop_mid_gust(tmp_path: Path) -> None:
-    """Lockstep: estop at about the gust peak; the command is at rest within the stopping time."""
+    """Lockstep: estop in the gust (0.2 to 0.3 s); the command is at rest within the stopping
+    time (0.15 s of sim time after the brake command)."""
     with Rig(tmp_path, "lockstep") as rig:
         rig.start()
-        rig.wait_sim_time(0.12)
+        rig.wait_sim_time(ESTOP_AT_S)
         ok, message = rig.nodes.call_trigger(topics.SUPERVISOR_ESTOP)
         assert ok, message
         rig.wait_state((names.DONE, names.FAULT), 60.0)
@@ -358,8 +365,9 @@ def test_estop_mid_gust(tmp_path: Path) -> None:
     check_envelope(bag)
     setpoints = np.array(_series(bag)[topics.PLATFORM_SETPOINT])
     command_ns = _brake_command_time(bag)
+    before = setpoints[(setpoints[:, 0] < command_ns) & (setpoints[:, 0] > command_ns - 0.01e9)]
+    assert np.max(np.abs(before[:, 3])) > 0.01, "the platform was not moving at the estop"
     moving = setpoints[np.any(setpoints[:, 3:] != 0.0, axis=1)]
-    assert moving[:, 0].max() > 0.1e9, "the platform was not moving at the estop"
     stop_s = (moving[:, 0].max() - command_ns) * 1e-9 + 0.001
     assert stop_s <= 0.15, f"stopped {stop_s:.4f} s after the estop (stopping time 0.15 s)"
 
@@ -369,6 +377,18 @@ def _brake_command_time(bag: Path) -> int:
         if record.topic == names.SETPOINT_COMMAND and record.message.data == "brake":
             return record.stamp_ns
     raise AssertionError("no brake command in the bag")
+
+
+def test_stopping_time_shorter_than_the_envelope_needs_is_refused(tmp_path: Path) -> None:
+    nodes = FaultNodes(tmp_path)
+    try:
+        nodes.start([names.SETPOINT], {names.SETPOINT: {"stopping_time_s": 0.05}})
+        code = nodes.wait_exit(names.SETPOINT, timeout_s=60.0)
+        log = nodes.log(names.SETPOINT)
+    finally:
+        nodes.close()
+    assert code == 2 and "stopping_time_s = 0.05 s" in log and "0.1000 s" in log, (code, log)
+    assert "Traceback" not in log, log
 
 
 def test_profile_beyond_stroke_is_refused_before_anything_moves(tmp_path: Path) -> None:
@@ -391,3 +411,24 @@ def test_profile_beyond_stroke_is_refused_before_anything_moves(tmp_path: Path) 
     finally:
         nodes.close()
     assert code != 0 and "stroke" in log and "Traceback" not in log, (code, log)
+
+
+@pytest.mark.parametrize("axis, field, value", [(0, 0, 0.1001), (1, 1, 3.5), (0, 2, -25.0)])
+def test_envelope_check_catches_a_recorded_sample_outside(
+    tmp_path: Path, axis: int, field: int, value: float
+) -> None:
+    """The bag check itself: one measured sample beyond the envelope (plus noise) fails it."""
+    from msgs_py import convert
+    from msgs_py.bag import BagWriter
+
+    bag = tmp_path / "bag"
+    with BagWriter(bag) as writer:
+        writer.add_topic(topics.PLATFORM_MEASURED, topics.JOINT_TRAJECTORY, qos.CONTROL)
+        for k in range(100):
+            motion = np.zeros((3, 2))
+            if k == 60:
+                motion[field, axis] = value
+            msg = convert.joint_trajectory_to_msg(motion[0], motion[1], motion[2], k * 1_000_000)
+            writer.write_message(topics.PLATFORM_MEASURED, k * 1_000_000, msg)
+    with pytest.raises(AssertionError, match="measured"):
+        check_envelope(bag)
