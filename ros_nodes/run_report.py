@@ -347,9 +347,11 @@ def format_summary(summary: dict[str, Any]) -> str:
         if j:
             for name in ("heave_m", "pitch_rad", "moment_x_nm"):
                 c = j[f"vs_freeflight_{name}"]
+                norm = c["normalized_rms_error"]
                 lines.append(
-                    f"  vs free flight {name}: normalised RMS error "
-                    f"{c['normalized_rms_error']:.3g}, peak error {c['peak_error']:.3g}"
+                    f"  vs free flight {name}: RMS error {c['rms_error']:.3g} "
+                    f"({'n/a' if norm is None else f'{100 * norm:.2f} %'} of the reference), "
+                    f"peak error {c['peak_error']:.3g}"
                 )
             lines.append(
                 f"  peak root bending moment {j['peak_root_bending_moment_nm']:.4g} N m "

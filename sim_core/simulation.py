@@ -237,12 +237,13 @@ def hybrid_summary(
                 "J3_normalized_peak_error": indices.normalized_peak_error,
             }
     for name in ("heave_m", "pitch_rad", "moment_x_nm"):
-        comparison = metrics.compare(rec[name], reference.columns[name])
-        summary[f"vs_freeflight_{name}"] = {
-            "rms_error": comparison.rms_error,
-            "peak_error": comparison.peak_error,
-            "normalized_rms_error": comparison.normalized_rms_error,
-            "normalized_peak_error": comparison.normalized_peak_error,
+        hybrid, ref = rec[name], reference.columns[name]
+        moved = np.max(np.abs(ref)) > 0
+        summary[f"vs_freeflight_{name}"] = {  # normalised errors need a reference that moved
+            "rms_error": metrics.rms_error(hybrid, ref),
+            "peak_error": metrics.peak_error(hybrid, ref),
+            "normalized_rms_error": metrics.normalized_rms_error(hybrid, ref) if moved else None,
+            "normalized_peak_error": metrics.normalized_peak_error(hybrid, ref) if moved else None,
         }
     summary["peak_root_bending_moment_nm"] = float(np.max(np.abs(rec["moment_x_nm"])))
     summary["freeflight_peak_root_bending_moment_nm"] = reference.summary[

@@ -175,6 +175,10 @@ def _pairs(columns: dict[str, Any], a: str, b: str):  # type: ignore[no-untyped-
     return np.column_stack([columns[a], columns[b]])
 
 
+def _percent(fraction: float | None) -> str:
+    return "n/a: the reference does not move" if fraction is None else f"{100 * fraction:.2f} %"
+
+
 def format_summary(kind: str, s: dict[str, Any], out: Path) -> str:
     lines = [f"simulate {kind}: {s['duration_s']:g} s at {s['speed_m_s']:g} m/s, {s['gust']} gust"]
     for key in (
@@ -210,8 +214,8 @@ def format_summary(kind: str, s: dict[str, Any], out: Path) -> str:
         if e:
             lines.append(
                 f"  vs free flight {name:12s} RMS {e['rms_error']:.4g} "
-                f"({100 * e['normalized_rms_error']:.2f} %), "
-                f"peak {e['peak_error']:.4g} ({100 * e['normalized_peak_error']:.2f} %)"
+                f"({_percent(e['normalized_rms_error'])}), "
+                f"peak {e['peak_error']:.4g} ({_percent(e['normalized_peak_error'])})"
             )
     stability = s.get("loop_stability")
     if stability:
