@@ -36,6 +36,9 @@ from sim_core.run_config import RunConfig
 from sim_core.statespace import StateSpace, discretize
 
 FloatArray = NDArray[np.float64]
+GROWTH_TOLERANCE = 1e-6
+"""A spectral radius above 1 + this is unstable: the neutral heave mode sits at 1 up to the
+eigensolver's rounding (1e-8 seen); 1e-6 per period is an e-fold time of 1000 s at 1 kHz."""
 KINEMATICS = (*MOTION, *RATES, *ACCELERATIONS)
 
 
@@ -193,14 +196,14 @@ def stability_vs_delay(
         radius, freq = _growth(a, dt)
         radii.append(radius)
         freqs.append(freq)
-        if first is None and radius > 1.0 + 1e-9:
+        if first is None and radius > 1.0 + GROWTH_TOLERANCE:
             first = extra
     return {
         "platform_delay_s": [d * dt for d in base_delay],
         "extra_delay_steps": list(range(max_extra_delay_steps + 1)),
         "spectral_radius": radii,
         "critical_frequency_hz": freqs,
-        "stable_as_configured": radii[0] <= 1.0 + 1e-9,
+        "stable_as_configured": radii[0] <= 1.0 + GROWTH_TOLERANCE,
         "unstable_from_extra_delay_s": None if first is None else first * dt,
         "unstable_from_total_delay_s": None if first is None else (first + max(base_delay)) * dt,
     }
