@@ -51,9 +51,11 @@ def read_run(bag: Path) -> dict[str, Any]:
         else:
             return
         header = getattr(message, "header", None)
-        entry["stamp"].append(
-            header.stamp.sec * 1_000_000_000 + header.stamp.nanosec if header else stamp_ns
-        )
+        stamp = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec if header else stamp_ns
+        if header and entry["stamp"] and entry["stamp"][-1] == stamp:
+            entry["value"].pop()  # a re-send of the same sample (lockstep retry), not a new one
+            return
+        entry["stamp"].append(stamp)
         entry["publish"].append(publish_ns)
         entry["log"].append(stamp_ns)
 

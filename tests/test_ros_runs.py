@@ -43,7 +43,10 @@ def _payloads(bag: Path) -> dict[str, list[bytes]]:
     with mcap_file(bag).open("rb") as stream:
         for _, channel, message in make_reader(stream).iter_messages(log_time_order=False):
             if channel.topic in CONTROL_TOPICS:
-                found[channel.topic].append(bytes(message.data))
+                data = bytes(message.data)
+                # a lockstep re-send repeats the sample byte for byte (same stamp): not a new one
+                if not found[channel.topic] or found[channel.topic][-1] != data:
+                    found[channel.topic].append(data)
     return found
 
 
