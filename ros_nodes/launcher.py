@@ -207,6 +207,9 @@ class RunOptions:
     domain_id: int | None = None
     graph_timeout_s: float = 60.0
     stop_timeout_s: float = 20.0
+    node_death_fault_timeout_s: float = 4.0
+    """After a node died, how long the supervisor may take to fault (heartbeat 3 s) before the
+    launcher's own estop."""
     report: bool = True
     extra_params: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Per-node parameter overrides (node name -> {name: value}); ``"/**"`` for all."""
@@ -479,8 +482,19 @@ class Launch:
         except Exception as error:
             self.say(f"estop failed: {error}")
 
+    def await_supervisor_fault(self, timeout_s: float) -> None:
+        """After a node died: give the supervisor's own watchdogs (stale data, heartbeat) a
+        bounded time to detect it and fault with the reason, before the launcher's estop."""
+        if getattr(self, "_node", None) is None:
+            return
+        end = time.monotonic() + timeout_s
+        while self.state in (names.RUNNING, names.STOPPING) and time.monotonic() < end:
+            self._executor.spin_once(timeout_sec=0.05)
+
     def shutdown(self) -> None:
         """Stop every node (recorder last), release the domain, move the logs into the bag."""
+        if self.died is not None:
+            self.await_supervisor_fault(self.options.node_death_fault_timeout_s)
         if self.state in (names.RUNNING, names.STOPPING):
             self.emergency_stop()
         others = [p for p in self.processes if p.name != names.RECORDER]

@@ -218,7 +218,10 @@ def test_nodes_exit_cleanly_and_finalise_the_bag(tmp_path: Path, sig: int) -> No
 
 def test_launcher_ctrl_c_shuts_down_cleanly(tmp_path: Path) -> None:
     bag = tmp_path / "bag"
-    process = start_cli(["run", "feedback", "--duration", "60", "--out", str(bag)])
+    quiet = str(_quiet_config(tmp_path))
+    process = start_cli(
+        ["run", "feedback", "--duration", "60", "--config", quiet, "--out", str(bag)]
+    )
     try:
         wait_line(process, "running (", 120.0)
         process.send_signal(signal.SIGINT)
@@ -228,4 +231,31 @@ def test_launcher_ctrl_c_shuts_down_cleanly(tmp_path: Path) -> None:
     assert process.returncode == 130, output
     summary = _summary(bag)
     assert set(summary["exit_codes"].values()) == {0}, summary["exit_codes"]
+    assert summary["bag_finalised"] and is_finished(bag)
+
+
+def test_launcher_reports_a_node_that_dies_and_the_supervisor_faults(tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    quiet = str(_quiet_config(tmp_path))
+    process = start_cli(
+        ["run", "feedback", "--duration", "60", "--config", quiet, "--out", str(bag)]
+    )
+    try:
+        wait_line(process, "running (", 120.0)
+        found = subprocess.run(
+            ["pgrep", "-P", str(process.pid), "-f", "ros_nodes.load_source"],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        pids = [int(p) for p in found.stdout.split()]
+        assert len(pids) == 1, found
+        os.kill(pids[0], signal.SIGKILL)
+        output, _ = process.communicate(timeout=120)
+    finally:
+        kill_tree(process)
+    assert process.returncode == 1, output
+    assert "load_source" in output and "exit code -9" in output, output
+    summary = _summary(bag)
+    assert summary["final_state"] == names.FAULT, summary
     assert summary["bag_finalised"] and is_finished(bag)
