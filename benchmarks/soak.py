@@ -117,6 +117,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sample-period", type=float, default=30.0, help="RSS samples, s")
     parser.add_argument("--out", type=Path, default=None, help="bag directory (must not exist)")
     parser.add_argument("--json", type=Path, default=None, help="write the figures here")
+    parser.add_argument(
+        "--config", type=Path, default=None,
+        help="run config (e.g. benchmarks/quiet_run.yaml: no gust, ideal platform, for a machine "
+        "whose latency exceeds the loop's stability margin)",
+    )
     args = parser.parse_args(argv)
     duration_s = args.minutes * 60.0
     out = args.out or Path(tempfile.mkdtemp(prefix="soak_")) / "bag"
@@ -130,7 +135,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  RSS MiB: {text}", flush=True)
 
     run = bench_ros_loop.run_loop(
-        duration_s, out, sample_period_s=args.sample_period, on_sample=progress
+        duration_s,
+        out,
+        sample_period_s=args.sample_period,
+        on_sample=progress,
+        extra_args=("--config", str(args.config)) if args.config else (),
     )
     figures = bench_ros_loop.loop_figures(run)
     report: dict[str, Any] = {"minutes": args.minutes, "loop": figures}
