@@ -215,6 +215,7 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """
     rclpy.init(args=list(args) if args is not None else sys.argv)
     node: Node | None = None
+    executor: Executor | None = None
     exit_code = 0
     try:
         node = factory()
@@ -241,6 +242,13 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
         print(f"{getattr(node, 'get_name', lambda: 'node')()}: error: {exc}", file=sys.stderr)
         exit_code = exc.exit_code
     finally:
+        if executor is not None:
+            # Release the executor's wait set before the node's entities go: destroying them
+            # under a live wait set is a use-after-free in rcl (seen as SIGSEGV at exit).
+            try:
+                executor.shutdown(timeout_sec=1.0)
+            except (_rclpy.RCLError, RuntimeError):
+                pass  # the context is already gone: nothing left to release
         if node is not None:
             close = getattr(node, "close", None)
             if close is not None:
