@@ -230,6 +230,13 @@ class LeanExecutor(SingleThreadedExecutor):
                     msg_info = take(msg_type, raw)
                 except InvalidHandle:  # destroyed by a callback of this wake-up
                     break
+                except RuntimeError as error:
+                    # pybind's conversion error for a subscription torn down while the wait
+                    # set still held it (seen once at shutdown): skip it this wake-up, say so
+                    node.get_logger().warning(
+                        f"take on {sub.topic_name} failed: {error}", throttle_duration_sec=1.0
+                    )
+                    break
                 if msg_info is None:
                     break
                 if with_info:

@@ -268,7 +268,11 @@ def test_kill_load_source_mid_run(tmp_path: Path) -> None:
         rig.wait_setpoints(300)
         rig.kill(names.LOAD_SOURCE)
         rig.wait_state((names.FAULT,), 20.0)
-        assert "balance wrench stale" in _reason(rig), _reason(rig)
+        # Both watchdogs see the dead load source, 0.5 s (supervisor: no wrench) and 0.75 s
+        # (setpoint publisher: no target, since the model waits for wrenches) after the kill;
+        # on a loaded machine either can report first.
+        reason = _reason(rig)
+        assert "balance wrench stale" in reason or "target stale" in reason, reason
         codes = rig.finish()
     assert codes[names.RECORDER] == 0
     check_envelope(open_bag(rig.bag, False, tmp_path))
@@ -432,3 +436,37 @@ def test_envelope_check_catches_a_recorded_sample_outside(
             writer.write_message(topics.PLATFORM_MEASURED, k * 1_000_000, msg)
     with pytest.raises(AssertionError, match="measured"):
         check_envelope(bag)
+
+
+def test_tracking_error_beyond_its_bound_faults(tmp_path: Path) -> None:
+    """Lockstep, default platform: its 1 ms transport delay alone puts |command - measured| at
+    about v T (0.13 m/s x 1 ms = 1.3e-4 m) in the gust; a bound of 2e-5 m must trip."""
+    extra = {names.PLATFORM: {"tracking_error_heave_m": 2e-5, "tracking_n_consecutive": 5}}
+    with Rig(tmp_path, "lockstep", extra) as rig:
+        rig.start()
+        rig.wait_state((names.FAULT,), 60.0)
+        reason = _reason(rig)
+        rig.finish()
+    assert "heave tracking" in reason and "beyond 2e-05 m" in reason, reason
+    check_envelope(open_bag(rig.bag, False, tmp_path))
+
+
+def test_loop_overrun_beyond_its_budget_faults(tmp_path: Path) -> None:
+    """Realtime: the platform frozen for 1.2 s; its next cycle is longer than the 0.5 s budget.
+    (The stale-data timeouts downstream are raised so that the overrun is what is reported.)"""
+    extra = {
+        names.SUPERVISOR: {"wrench_timeout_s": 30.0, "heartbeat_timeout_s": 30.0},
+        names.SETPOINT: {"target_timeout_s": 30.0},
+        names.PLATFORM: {"setpoint_timeout_s": 30.0},
+    }
+    with Rig(tmp_path, "realtime", extra) as rig:
+        rig.start()
+        rig.wait_setpoints(200)
+        rig.kill(names.PLATFORM, signal.SIGSTOP)
+        time.sleep(1.2)  # the fault itself: the platform's process is frozen this long
+        rig.kill(names.PLATFORM, signal.SIGCONT)
+        rig.wait_state((names.FAULT,), 20.0)
+        reason = _reason(rig)
+        rig.finish()
+    assert names.PLATFORM in reason and "budget 500 ms" in reason, reason
+    check_envelope(open_bag(rig.bag, False, tmp_path))
