@@ -164,7 +164,17 @@ def from_mapping(cls: type[T], data: Any, where: str = "") -> T:
                 what = _expected(meta, meta.get("description", "a value"))
                 raise ConfigError(f"{path}: missing; expected {what}")
             continue
-        kwargs[name] = _convert(path, data[name], hints[name], field.metadata)
+        value = data[name]
+        default = field.default
+        if (
+            isinstance(value, Mapping)
+            and dataclasses.is_dataclass(default)
+            and not isinstance(default, type)
+        ):
+            # a partial mapping overrides fields of the declared default instance (e.g. the
+            # pitch envelope's own defaults, not the class's)
+            value = {**to_mapping(default), **value}
+        kwargs[name] = _convert(path, value, hints[name], field.metadata)
     try:
         return cls(**kwargs)
     except ConfigError as exc:  # from __post_init__: messages start with the field name

@@ -81,3 +81,12 @@ def test_limits_tighter_than_the_gust_needs_are_refused():
     message = str(info.value)
     assert "platform.heave_limits.max_velocity" in message
     assert f"{need:.4g}" in message and f"{0.5 * need:.4g}" in message
+
+
+def test_partial_section_keeps_the_declared_defaults():
+    from sim_core.platform import AxisLimits
+
+    changed = with_changes(load_run_config(), platform={"pitch_limits": {"max_jerk": 4000.0}})
+    pitch = changed.platform.pitch_limits
+    assert pitch.max_jerk == 4000.0
+    assert pitch.stroke_max == AxisLimits.pitch_default().stroke_max  # 15 deg, not heave's 0.1 m
