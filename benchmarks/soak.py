@@ -118,7 +118,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None, help="bag directory (must not exist)")
     parser.add_argument("--json", type=Path, default=None, help="write the figures here")
     parser.add_argument(
-        "--config", type=Path, default=None,
+        "--config",
+        type=Path,
+        default=None,
         help="run config (e.g. benchmarks/quiet_run.yaml: no gust, ideal platform, for a machine "
         "whose latency exceeds the loop's stability margin)",
     )

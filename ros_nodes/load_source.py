@@ -21,8 +21,8 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from trajectory_msgs.msg import JointTrajectory
 
-from msgs_py import convert, qos, topics
-from ros_nodes import base, names, params
+from msgs_py import convert, qos, topics, wire
+from ros_nodes import base, names, params, wire_io
 from sim_core.errors import HybridTunnelError
 from sim_core.loop import KernelStatus, LoadSourceKernel
 
@@ -43,7 +43,7 @@ class LoadSource(LifecycleNode):
         self._steps = 0
         self._bad_inputs = 0
         self._status_counts = {status.name: 0 for status in KernelStatus}
-        self._wrench_msg = WrenchStamped()
+        self._wrench_cdr = b""
         self.diagnostics = base.Diagnostics(self, names.LOAD_SOURCE)
         self.diagnostics.update(
             convert.DiagnosticLevel.OK, "unconfigured", {"lifecycle": "unconfigured"}
@@ -74,7 +74,7 @@ class LoadSource(LifecycleNode):
         control = qos.to_rclpy(qos.CONTROL)
         self._publisher = self.create_publisher(WrenchStamped, topics.BALANCE_WRENCH, control)
         self.create_subscription(
-            JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control
+            JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True
         )
         self._report("inactive", convert.DiagnosticLevel.OK)
         return TransitionCallbackReturn.SUCCESS
@@ -103,21 +103,22 @@ class LoadSource(LifecycleNode):
         values.update({f"status_{k.lower()}": v for k, v in self._status_counts.items()})
         self.diagnostics.update(level, message, values, now=True)
 
-    def _on_measured(self, msg: JointTrajectory) -> None:
+    def _on_measured(self, data: bytes) -> None:
         if not self._active or self._kernel is None:
             return
-        stamp_ns = convert.header_stamp_ns(msg)
+        stamp_ns, problem = wire_io.motion_from_cdr(data, self._motion)
+        if stamp_ns is None:
+            self._bad_inputs += 1
+            self.get_logger().error(f"measured state refused: {problem}", throttle_duration_sec=1.0)
+            return
         if stamp_ns <= self._last_stamp_ns:  # a repeated (or older) state: answer it again
             if stamp_ns == self._last_stamp_ns:
-                self._publisher.publish(self._wrench_msg)
+                self._publisher.publish(self._wrench_cdr)
             return
         self._last_stamp_ns = stamp_ns
-        try:
-            convert.joint_trajectory_from_msg(msg, out=self._motion)
-        except HybridTunnelError as exc:
+        if problem:  # self._motion is NaN: the kernel reports NONFINITE_INPUT, repeats its output
             self._bad_inputs += 1
-            self._motion[:] = np.nan  # the kernel reports NONFINITE_INPUT and repeats its output
-            self.get_logger().error(f"measured state refused: {exc}", throttle_duration_sec=1.0)
+            self.get_logger().error(f"measured state refused: {problem}", throttle_duration_sec=1.0)
         if self._origin_ns is None:
             self._origin_ns = stamp_ns
         t_s = (stamp_ns - self._origin_ns) * 1e-9
@@ -129,8 +130,8 @@ class LoadSource(LifecycleNode):
                 self.get_logger().warning(
                     f"fault injection: NaN wrench at t = {t_s:.4f} s", throttle_duration_sec=1.0
                 )
-        convert.wrench_to_msg(wrench, stamp_ns, out=self._wrench_msg)
-        self._publisher.publish(self._wrench_msg)
+        self._wrench_cdr = wire.WRENCH.encode(wrench, stamp_ns)
+        self._publisher.publish(self._wrench_cdr)
         self._steps += 1
         self._status_counts[status.name] += 1
         if status != KernelStatus.OK:

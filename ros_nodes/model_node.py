@@ -25,9 +25,8 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
 
-from msgs_py import convert, qos, topics
-from ros_nodes import base, names, params
-from sim_core.errors import HybridTunnelError
+from msgs_py import convert, qos, topics, wire
+from ros_nodes import base, names, params, wire_io
 from sim_core.loop import KernelStatus, ModelKernel
 from sim_core.watchdog import DivergenceWatchdog
 
@@ -69,13 +68,15 @@ class AeroelasticModel(Node):
         self._steps = 0
         self._bad_inputs = 0
         self._status_counts = {status.name: 0 for status in KernelStatus}
-        self._target_msg = JointTrajectory()
+        self._target_cdr = b""
         control = qos.to_rclpy(qos.CONTROL)
         self._publisher = self.create_publisher(JointTrajectory, topics.MODEL_TARGET, control)
         self.create_subscription(
-            JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control
+            JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True
         )
-        self.create_subscription(WrenchStamped, topics.BALANCE_WRENCH, self._on_wrench, control)
+        self.create_subscription(
+            WrenchStamped, topics.BALANCE_WRENCH, self._on_wrench, control, raw=True
+        )
         self.diagnostics = base.Diagnostics(self, names.MODEL)
         self._report("configured", convert.DiagnosticLevel.OK)
 
@@ -88,13 +89,16 @@ class AeroelasticModel(Node):
         values.update({f"status_{k.lower()}": v for k, v in self._status_counts.items()})
         self.diagnostics.update(level, message, values, now=True)
 
-    def _on_measured(self, msg: JointTrajectory) -> None:
-        stamp_ns = convert.header_stamp_ns(msg)
-        try:
-            convert.joint_trajectory_from_msg(msg, out=self._motion)
-            acc = self._motion[convert.ACCELERATION].copy()
-        except HybridTunnelError:
-            acc = np.full(2, np.nan)
+    def _refuse(self, what: str, problem: str) -> None:
+        self._bad_inputs += 1
+        self.get_logger().error(f"{what} refused: {problem}", throttle_duration_sec=1.0)
+
+    def _on_measured(self, data: bytes) -> None:
+        stamp_ns, problem = wire_io.motion_from_cdr(data, self._motion)
+        if stamp_ns is None:
+            self._refuse("measured state", problem)
+            return
+        acc = self._motion[convert.ACCELERATION].copy()  # NaN if refused: the kernel reports it
         self._latest_acc = acc
         self._measured_acc[stamp_ns] = acc
         while len(self._measured_acc) > _MAX_PENDING:
@@ -102,19 +106,18 @@ class AeroelasticModel(Node):
         if stamp_ns in self._pending:
             self._step(stamp_ns, self._pending.pop(stamp_ns), acc)
 
-    def _on_wrench(self, msg: WrenchStamped) -> None:
-        stamp_ns = convert.header_stamp_ns(msg)
+    def _on_wrench(self, data: bytes) -> None:
+        stamp_ns, problem = wire_io.wrench_from_cdr(data, self._wrench)
+        if stamp_ns is None:
+            self._refuse("wrench", problem)
+            return
         if stamp_ns <= self._last_stamp_ns:  # a repeated (or older) wrench: answer it again
             if stamp_ns == self._last_stamp_ns:
-                self._publisher.publish(self._target_msg)
+                self._publisher.publish(self._target_cdr)
             return
-        try:
-            wrench = convert.wrench_from_msg(msg, out=self._wrench)
-        except HybridTunnelError as exc:
-            self._bad_inputs += 1
-            self.get_logger().error(f"wrench refused: {exc}", throttle_duration_sec=1.0)
-            wrench = self._wrench
-            wrench[:] = np.nan
+        if problem:
+            self._refuse("wrench", problem)  # self._wrench is NaN: the kernel reports it
+        wrench = self._wrench
         acc = self._measured_acc.get(stamp_ns)
         if acc is None:
             if self._exact:
@@ -131,10 +134,8 @@ class AeroelasticModel(Node):
             self._origin_ns = stamp_ns
         t_s = (stamp_ns - self._origin_ns) * 1e-9
         target, status = self._kernel.step(t_s, wrench, acc)
-        convert.joint_trajectory_to_msg(
-            target[0], target[1], target[2], stamp_ns, out=self._target_msg
-        )
-        self._publisher.publish(self._target_msg)
+        self._target_cdr = wire.MOTION.encode(target, stamp_ns)
+        self._publisher.publish(self._target_cdr)
         self._steps += 1
         self._status_counts[status.name] += 1
         if status == KernelStatus.DIVERGED:

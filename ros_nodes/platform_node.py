@@ -40,8 +40,8 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
-from msgs_py import convert, qos, topics
-from ros_nodes import base, names, params
+from msgs_py import convert, qos, topics, wire
+from ros_nodes import base, names, params, wire_io
 from sim_core.errors import HybridTunnelError
 from sim_core.platform import Platform, PlatformStatus
 from sim_core.watchdog import (
@@ -74,8 +74,8 @@ class MotionPlatform(LifecycleNode):
         self._saturated_count = 0
         self._nonfinite_count = 0
         self._bad_setpoints = 0
-        self._joint_state = convert.JointState()
-        self._measured = JointTrajectory()
+        self._measured_cdr = b""
+        self._motion = np.zeros((3, 2))
         self._fault = ""
         self._hold: StopTrajectory | None = None
         self._hold_ticks = 0
@@ -110,7 +110,7 @@ class MotionPlatform(LifecycleNode):
             JointTrajectory, topics.PLATFORM_MEASURED, control
         )
         self.create_subscription(
-            JointTrajectory, topics.PLATFORM_SETPOINT, self._on_setpoint, control
+            JointTrajectory, topics.PLATFORM_SETPOINT, self._on_setpoint, control, raw=True
         )
         if self.clock_mode == "lockstep":
             self.create_subscription(
@@ -224,14 +224,15 @@ class MotionPlatform(LifecycleNode):
 
     # --- inputs ------------------------------------------------------------------------------
 
-    def _on_setpoint(self, msg: JointTrajectory) -> None:
-        try:
-            convert.joint_trajectory_from_msg(msg, out=self._setpoint)
-        except HybridTunnelError as exc:
+    def _on_setpoint(self, data: bytes) -> None:
+        stamp_ns, problem = wire_io.motion_from_cdr(data, self._setpoint)
+        if stamp_ns is None or problem:
             self._bad_setpoints += 1
-            self.get_logger().error(f"setpoint refused, holding: {exc}", throttle_duration_sec=1.0)
+            self.get_logger().error(
+                f"setpoint refused, holding: {problem}", throttle_duration_sec=1.0
+            )
             if not self._fault:
-                self._fault = f"setpoint refused: {exc} (last command kept)"
+                self._fault = f"setpoint refused: {problem} (last command kept)"
                 self._report("active" if self._active else "inactive")
             return
         if self.clock_mode == "realtime" and self._active:
@@ -242,7 +243,7 @@ class MotionPlatform(LifecycleNode):
         if self._hold is None:
             self._command[:] = self._setpoint
         self._have_setpoint = True
-        self._setpoint_stamp_ns = convert.header_stamp_ns(msg)
+        self._setpoint_stamp_ns = stamp_ns
         if self.clock_mode == "lockstep":
             self._lockstep_tick()
 
@@ -256,7 +257,7 @@ class MotionPlatform(LifecycleNode):
                 # the first step still waits: our first measured state was probably lost (a
                 # subscription matched just after it); send it again. The nodes answer a
                 # repeated stamp with their previous output, so this is idempotent.
-                self._measured_pub.publish(self._measured)
+                self._measured_pub.publish(self._measured_cdr)
         self._lockstep_tick()
 
     def _on_timer(self) -> None:
@@ -306,12 +307,11 @@ class MotionPlatform(LifecycleNode):
                 self._saturated_count += 1
             elif m.status == PlatformStatus.NONFINITE_COMMAND:
                 self._nonfinite_count += 1
-        convert.joint_state_to_msg(position, velocity, stamp_ns, out=self._joint_state)
-        convert.joint_trajectory_to_msg(
-            position, velocity, acceleration, stamp_ns, out=self._measured
-        )
-        self._joint_state_pub.publish(self._joint_state)
-        self._measured_pub.publish(self._measured)
+        motion = self._motion
+        motion[0], motion[1], motion[2] = position, velocity, acceleration
+        self._measured_cdr = wire.MOTION.encode(motion, stamp_ns)
+        self._joint_state_pub.publish(wire.JOINT_STATE.encode(motion[0], motion[1], stamp_ns))
+        self._measured_pub.publish(self._measured_cdr)
         self._last_stamp_ns = stamp_ns
         if self._k == 0:
             self._first_tick_steady_ns = self._steady.now().nanoseconds

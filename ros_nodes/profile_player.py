@@ -18,8 +18,8 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from msgs_py import convert, qos, topics
-from ros_nodes import base, names, params
+from msgs_py import convert, qos, topics, wire
+from ros_nodes import base, names, params, wire_io
 from sim_core.errors import DataError
 from sim_core.profile import load_profile
 
@@ -49,11 +49,11 @@ class ProfilePlayer(Node):
         self._motion = np.zeros((3, 2))
         self._plays = 0
         self._finished = False
-        self._target_msg = JointTrajectory()
+        self._measured = np.zeros((3, 2))
         control = qos.to_rclpy(qos.CONTROL)
         self._publisher = self.create_publisher(JointTrajectory, topics.MODEL_TARGET, control)
         self.create_subscription(
-            JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control
+            JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True
         )
         self.create_service(Trigger, names.PROFILE_START, self._on_start)
         self.create_service(Trigger, names.PROFILE_STOP, self._on_stop)
@@ -93,8 +93,11 @@ class ProfilePlayer(Node):
         response.message = "stopped; holding the last position"
         return response
 
-    def _on_measured(self, msg: JointTrajectory) -> None:
-        stamp_ns = convert.header_stamp_ns(msg)
+    def _on_measured(self, data: bytes) -> None:
+        stamp_ns, problem = wire_io.motion_from_cdr(data, self._measured)  # only its stamp is used
+        if stamp_ns is None:
+            self.get_logger().error(f"measured state ignored: {problem}", throttle_duration_sec=1.0)
+            return
         target = self._hold
         if self._playing:
             if self._origin_ns is None:
@@ -124,10 +127,7 @@ class ProfilePlayer(Node):
                     acceleration,
                 )
                 target = self._motion
-        convert.joint_trajectory_to_msg(
-            target[0], target[1], target[2], stamp_ns, out=self._target_msg
-        )
-        self._publisher.publish(self._target_msg)
+        self._publisher.publish(wire.MOTION.encode(target, stamp_ns))
 
 
 def main(args: list[str] | None = None) -> int:

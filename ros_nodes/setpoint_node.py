@@ -34,9 +34,9 @@ from rclpy.node import Node
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from msgs_py import convert, qos, topics
-from ros_nodes import base, names, params
-from sim_core.errors import ConfigError, HybridTunnelError
+from msgs_py import convert, qos, topics, wire
+from ros_nodes import base, names, params, wire_io
+from sim_core.errors import ConfigError
 from sim_core.setpoints import (
     Setpoint,
     SetpointConfig,
@@ -102,10 +102,13 @@ class SetpointPublisher(Node):
         self._steady = base.steady_clock()
         self._stale = StaleWatchdog(topics.MODEL_TARGET, self.target_timeout_s)
         self._self_timer = None
-        self._setpoint_msg = JointTrajectory()
+        self._setpoint_cdr = b""
+        self._setpoint_motion = np.zeros((3, 2))
         control = qos.to_rclpy(qos.CONTROL)
         self._publisher = self.create_publisher(JointTrajectory, topics.PLATFORM_SETPOINT, control)
-        self.create_subscription(JointTrajectory, topics.MODEL_TARGET, self._on_target, control)
+        self.create_subscription(
+            JointTrajectory, topics.MODEL_TARGET, self._on_target, control, raw=True
+        )
         self.create_subscription(
             String,
             names.SETPOINT_COMMAND,
@@ -179,7 +182,7 @@ class SetpointPublisher(Node):
 
     # --- targets -------------------------------------------------------------------------------
 
-    def _on_target(self, msg: JointTrajectory) -> None:
+    def _on_target(self, data: bytes) -> None:
         if self.clock_mode == "realtime":
             now = self._steady.now().nanoseconds
             if not self._stale.armed and self._command == "track" and not self._fault:
@@ -187,20 +190,22 @@ class SetpointPublisher(Node):
             self._stale.feed(now)
         if self._self_timer is not None:
             return  # a stop without targets is being stepped on the node's own timer
-        stamp_ns = convert.header_stamp_ns(msg)
-        if self.clock_mode == "lockstep" and stamp_ns <= self._last_stamp_ns:
+        stamp_ns, problem = wire_io.motion_from_cdr(data, self._target)
+        if stamp_ns is None:  # no usable stamp: answer on the node's clock
+            stamp_ns = max(base.now_ns(self), 0)
+        elif self.clock_mode == "lockstep" and stamp_ns <= self._last_stamp_ns:
             if stamp_ns == self._last_stamp_ns:  # a repeated target: the same answer again
-                self._publisher.publish(self._setpoint_msg)
+                self._publisher.publish(self._setpoint_cdr)
             return
         self._last_stamp_ns = stamp_ns
         reason = ""
-        try:
-            target = convert.joint_trajectory_from_msg(msg, out=self._target)
-            setpoint, status = self._generator.update(target[0], target[1], target[2])
-        except HybridTunnelError as exc:
+        if problem:
             self._bad_targets += 1
-            reason = f"target refused: {exc}"
+            reason = f"target refused: {problem}"
             setpoint, status = self._generator.update(_NAN2, _NAN2, _NAN2)
+        else:
+            target = self._target
+            setpoint, status = self._generator.update(target[0], target[1], target[2])
         if status in _GUARDED and not reason:
             t = self._target
             reason = (
@@ -212,14 +217,11 @@ class SetpointPublisher(Node):
             self._trip(f"envelope guard at t = {stamp_ns / NS:.6f} s: {reason}")
 
     def _publish(self, setpoint: Setpoint, status: SetpointStatus, stamp_ns: int) -> None:
-        convert.joint_trajectory_to_msg(
-            setpoint.position,
-            setpoint.velocity,
-            setpoint.acceleration,
-            stamp_ns,
-            out=self._setpoint_msg,
-        )
-        self._publisher.publish(self._setpoint_msg)
+        motion = self._setpoint_motion
+        motion[0], motion[1] = setpoint.position, setpoint.velocity
+        motion[2] = setpoint.acceleration
+        self._setpoint_cdr = wire.MOTION.encode(motion, stamp_ns)
+        self._publisher.publish(self._setpoint_cdr)
         self._updates += 1
         self._status_counts[status.name] += 1
         at_rest = self._generator.at_rest

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from rclpy.node import Node
@@ -46,7 +47,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from msgs_py import convert, qos, topics
-from ros_nodes import base, names, params
+from ros_nodes import base, names, params, wire_io
 from sim_core.watchdog import NS, StaleWatchdog
 
 _MODES = ("feedback", "feedforward")
@@ -140,6 +141,7 @@ class Supervisor(Node):
         self._stop_final = names.DONE
         self._run_start_ns = 0
         self._last_wrench_ns: int | None = None
+        self._wrench = np.zeros(6)
         self._lockstep_finished = False
         self._steady = base.steady_clock()
         self._last_seen_ns: dict[str, int] = {}
@@ -164,6 +166,7 @@ class Supervisor(Node):
             topics.BALANCE_WRENCH,
             self._on_wrench,
             qos.to_rclpy(qos.CONTROL),
+            raw=True,
         )
         self._lifecycle_clients = {
             node: self.create_client(ChangeState, f"/{node}/change_state")
@@ -364,17 +367,15 @@ class Supervisor(Node):
 
     # --- inputs ------------------------------------------------------------------------------
 
-    def _on_wrench(self, msg: convert.WrenchStamped) -> None:
+    def _on_wrench(self, data: bytes) -> None:
         self._last_wrench_ns = base.now_ns(self)
-        w = msg.wrench
-        values = (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z)
-        if self.state in (names.RUNNING, names.STOPPING) and not all(
-            math.isfinite(x) for x in values
-        ):
-            stamp_ns = convert.header_stamp_ns(msg)
+        if self.state not in (names.RUNNING, names.STOPPING):
+            return
+        stamp_ns, problem = wire_io.wrench_from_cdr(data, self._wrench)
+        if problem or not np.isfinite(self._wrench).all():
+            stamp = "none" if stamp_ns is None else f"t = {stamp_ns / NS:.6f} s"
             self._fault(
-                f"balance wrench non-finite (stamp t = {stamp_ns / NS:.6f} s): "
-                f"{[float(x) for x in values]}"
+                f"balance wrench {problem or 'non-finite'} (stamp {stamp}): {self._wrench.tolist()}"
             )
 
     def _on_diagnostics(self, msg: convert.DiagnosticArray) -> None:
