@@ -121,6 +121,10 @@ def run_role(role: str, args: argparse.Namespace) -> int:
     qos = _qos(args.reliability)
     executor = _executor(args.executor)
     executor.add_node(node)
+    if args.rt_priority > 0:  # as the loop's nodes (ros_nodes.base.apply_realtime_priority)
+        from ros_nodes.base import apply_realtime_priority
+
+        apply_realtime_priority(node, args.rt_priority)
     try:
         if role == "relay_a":
             out = WrenchStamped()
@@ -240,6 +244,7 @@ def run_relay(
     reliability: str = "reliable",
     executor: str = "rclpy",
     warmup_s: float = 2.0,
+    rt_priority: int = 0,
 ) -> dict[str, Any]:
     """Run the three processes once; the result mapping (see the module docstring)."""
     from ros_nodes import launcher
@@ -257,6 +262,8 @@ def run_relay(
         reliability,
         "--executor",
         executor,
+        "--rt-priority",
+        str(rt_priority),
     ]
     processes: dict[str, subprocess.Popen[str]] = {}
     log_dir = Path(tempfile.mkdtemp(prefix="bare_relay_"))
@@ -304,7 +311,14 @@ def run_relay(
                 process.kill()
                 process.wait()
         lease.release()
-    result.update({"domain_id": lease.domain_id, "reliability": reliability, "executor": executor})
+    result.update(
+        {
+            "domain_id": lease.domain_id,
+            "reliability": reliability,
+            "executor": executor,
+            "rt_priority": rt_priority,
+        }
+    )
     return result
 
 
@@ -316,6 +330,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--domain-id", type=int, default=None)
     parser.add_argument("--reliability", choices=("reliable", "best_effort"), default="reliable")
     parser.add_argument("--executor", choices=("rclpy", "lean"), default="rclpy")
+    parser.add_argument(
+        "--rt-priority", type=int, default=0, help="SCHED_FIFO priority of the three (0: normal)"
+    )
     parser.add_argument("--connect-timeout", type=float, default=60.0, help=argparse.SUPPRESS)
     parser.add_argument("--role", choices=ROLES, default=None, help=argparse.SUPPRESS)
     return parser.parse_args(argv)
@@ -332,6 +349,7 @@ def main(argv: list[str] | None = None) -> int:
         reliability=args.reliability,
         executor=args.executor,
         warmup_s=args.warmup,
+        rt_priority=args.rt_priority,
     )
     print(json.dumps(result, indent=2))
     return 0 if "latency_p50_us" in result else 1

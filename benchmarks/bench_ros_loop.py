@@ -9,13 +9,20 @@ Each repetition runs, one after the other on the same machine:
 and prints, per run and as medians over the repetitions: achieved loop rate; end-to-end latency
 from the balance sample stamp to the platform setpoint publish (p50, p99; the run summary's
 figure: the setpoint's DDS source timestamp minus its header stamp, which is the measured state's
-and so the balance sample's stamp); cycles lost (stamp gaps of the platform's 1 kHz ticks) and
-messages lost per control topic (cycles minus recorded samples); CPU per process (% of one core,
+and so the balance sample's stamp); cycles lost, as the platform counts them (periods its 1 kHz
+timer skipped: no tick, no state, no command; ``platform_timing`` of the summary), with the ticks
+that found no answer yet to the previous state beside them; messages missing from the bag per
+control topic (platform ticks minus recorded samples); CPU per process (% of one core,
 ``/proc/PID/stat`` over the middle of the run); and the ratios loop / relay of p50 and p99. The
 goals (issue 4): p50 within 1.5x of the relay's, at most 1 % of cycles lost. Nothing is asserted.
 
+Both sides run under the same scheduling: ``--rt-priority`` (default 50, the launcher's default
+for realtime runs) puts the relay's three processes and the loop's nodes under ``SCHED_FIFO``
+(the recorder and supervisor at 1); 0 compares them under normal scheduling.
+
     python benchmarks/bench_ros_loop.py                  # 30 s each, one repetition
     python benchmarks/bench_ros_loop.py --repeat 3 --duration 30
+    python benchmarks/bench_ros_loop.py --rt-priority 0          # normal scheduling on both sides
     HYBRID_TUNNEL_EXECUTOR=rclpy python benchmarks/bench_ros_loop.py   # nodes on rclpy's executor
 
 The machine is shared and noisy: quote medians and the ratios, not single figures.
@@ -196,26 +203,27 @@ def run_loop(
 def loop_figures(run: dict[str, Any]) -> dict[str, Any]:
     summary = run["summary"]
     latency = summary.get("latency_balance_stamp_to_setpoint_publish") or {}
-    cycles = summary.get("cycles") or 0
     counts = summary.get("counts", {})
-    lost_cycles = summary.get("lost_cycles")
+    timing = summary.get("platform_timing") or {}
+    ticks = timing.get("ticks")
+    lost_cycles = timing.get("missed_ticks")
     return {
         "final_state": summary.get("final_state"),
         "reason": summary.get("reason"),
         "achieved_rate_hz": summary.get("achieved_loop_rate_hz"),
         "latency_p50_us": latency.get("p50_us"),
         "latency_p99_us": latency.get("p99_us"),
-        "cycles": cycles,
+        "cycles": ticks,
         "lost_cycles": lost_cycles,
         "lost_cycles_percent": (
-            100.0 * lost_cycles / (cycles + lost_cycles)
-            if cycles and lost_cycles is not None
+            100.0 * lost_cycles / (ticks + lost_cycles)
+            if ticks and lost_cycles is not None
             else None
         ),
-        "messages_lost": {
-            topic: cycles - counts[topic]
-            for topic in CONTROL_TOPICS[1:4]
-            if topic in counts and cycles
+        "late_setpoints": timing.get("late_setpoints"),
+        "bag_gaps_cycles": summary.get("lost_cycles"),
+        "messages_missing_in_bag": {
+            topic: ticks - counts[topic] for topic in CONTROL_TOPICS if topic in counts and ticks
         },
         "cpu_percent": run["cpu_percent"],
         "exit_code": run["exit_code"],
@@ -236,6 +244,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=30.0, help="seconds of each run")
     parser.add_argument("--repeat", type=int, default=1, help="relay + loop pairs")
     parser.add_argument("--relay-executor", choices=("rclpy", "lean"), default="rclpy")
+    parser.add_argument(
+        "--rt-priority", type=int, default=50, help="SCHED_FIFO priority, both sides (0: normal)"
+    )
+    parser.add_argument("--config", type=Path, default=None, help="run config of the loop")
     parser.add_argument("--out", type=Path, default=None, help="keep the bags here")
     parser.add_argument("--json", type=Path, default=None, help="write all figures here")
     args = parser.parse_args(argv)
@@ -245,13 +257,15 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"bench_ros_loop: {args.repeat} x ({args.duration:g} s bare relay, {args.duration:g} s "
         f"realtime feedback run); node executor {executor}, relay executor "
-        f"{args.relay_executor}; bags in {work}",
+        f"{args.relay_executor}; SCHED_FIFO {args.rt_priority or 'off'}; bags in {work}",
         flush=True,
     )
     relays: list[dict[str, Any]] = []
     loops: list[dict[str, Any]] = []
     for index in range(args.repeat):
-        relay = bare_relay.run_relay(args.duration, executor=args.relay_executor)
+        relay = bare_relay.run_relay(
+            args.duration, executor=args.relay_executor, rt_priority=args.rt_priority
+        )
         relays.append(relay)
         print(
             f"[{index}] relay: {_fmt(relay.get('achieved_rate_hz'), 1)} Hz, p50 "
@@ -260,7 +274,10 @@ def main(argv: list[str] | None = None) -> int:
             f"{relay.get('cpu_percent')}",
             flush=True,
         )
-        run = run_loop(args.duration, work / f"loop_{index}")
+        extra = ("--rt-priority", str(args.rt_priority))
+        if args.config is not None:
+            extra += ("--config", str(args.config.resolve()))
+        run = run_loop(args.duration, work / f"loop_{index}", extra_args=extra)
         figures = loop_figures(run)
         loops.append(figures)
         if not run["summary"]:
@@ -269,7 +286,9 @@ def main(argv: list[str] | None = None) -> int:
             f"[{index}] loop:  {_fmt(figures['achieved_rate_hz'], 1)} Hz, p50 "
             f"{_fmt(figures['latency_p50_us'])} us, p99 {_fmt(figures['latency_p99_us'])} us, "
             f"lost cycles {figures['lost_cycles']} ({_fmt(figures['lost_cycles_percent'], 2)} %), "
-            f"messages lost {figures['messages_lost']}, ended {figures['final_state']} "
+            f"ticks without the answer to the previous state {figures['late_setpoints']}, "
+            f"missing in the bag {figures['messages_missing_in_bag']}, "
+            f"ended {figures['final_state']} "
             f"({figures['reason']}), cpu {figures['cpu_percent']}",
             flush=True,
         )

@@ -6,16 +6,24 @@ The profiles are frozen dataclasses so that this module (and the bag writer, whi
 Choices
 -------
 Control loop (``/balance/wrench``, ``/model/target``, ``/platform/setpoint``,
-``/platform/joint_states``, ``/platform/measured``): **reliable, volatile, keep last 10**.
+``/platform/joint_states``, ``/platform/measured``): **volatile, keep last 10**, and the reliability
+depends on the clock (:func:`control_qos`):
 
-- *reliable*: in lockstep mode every step's data flow must complete before the next step, so a
-  dropped sample would stall or desynchronise the run; on localhost shared memory reliability costs
-  next to nothing. A best-effort subscriber still matches a reliable publisher.
+- *lockstep*: **reliable**. Every step's data flow must complete before the next step, so a
+  dropped sample would stall or desynchronise the run.
+- *realtime*: **best effort**, as ROS's sensor-data profile. A sample that is late is worthless to
+  a 1 kHz loop, which acts on the newest one; and a reliable writer blocks for up to 100 ms
+  (Fast DDS ``max_blocking_time``) when a slow reader (the recorder, a stalled node) has not
+  acknowledged its history, which measured as 110-170 ms stalls of the whole loop. On localhost
+  shared memory a best-effort sample is lost only if its reader's queue overflows.
 - *volatile*: a late joiner must never act on a stale target or setpoint.
 - *keep last 10*: the consumers act on the newest sample; a short history bounds how many stale
   samples a stalled subscriber works through after a stall (10 ms at 1 kHz) while absorbing the
   occasional scheduling hiccup. The recorder subscribes with :data:`RECORDER_DEPTH` instead, to
   ride out longer stalls without losing samples.
+
+A best-effort subscriber matches a reliable publisher, not the other way round: every node of a
+run uses the same clock mode (the launcher's common parameter).
 
 ``/clock``: ROS's clock profile (rclcpp ``ClockQoS``, and what rclpy's ``TimeSource`` subscribes
 with): best effort, volatile, keep last 1.
@@ -78,6 +86,7 @@ class QosSpec:
 
 
 CONTROL: Final = QosSpec("reliable", "volatile", 10)
+CONTROL_REALTIME: Final = QosSpec("best_effort", "volatile", 10)
 CLOCK: Final = QosSpec("best_effort", "volatile", 1)
 DIAGNOSTICS: Final = QosSpec("reliable", "volatile", 10)
 ROSOUT: Final = QosSpec("reliable", "transient_local", 1000, lifespan_ns=10_000_000_000)
@@ -86,6 +95,16 @@ SERVICES: Final = QosSpec("reliable", "volatile", 10)
 
 RECORDER_DEPTH: Final = 1000
 """History depth of the recorder's subscriptions (1 s of a 1 kHz topic)."""
+
+CONTROL_TOPICS: Final = frozenset(
+    {
+        topics.BALANCE_WRENCH,
+        topics.MODEL_TARGET,
+        topics.PLATFORM_SETPOINT,
+        topics.PLATFORM_JOINT_STATES,
+        topics.PLATFORM_MEASURED,
+    }
+)
 
 TOPIC_QOS: Final[dict[str, QosSpec]] = {
     topics.BALANCE_WRENCH: CONTROL,
@@ -98,11 +117,22 @@ TOPIC_QOS: Final[dict[str, QosSpec]] = {
     topics.ROSOUT: ROSOUT,
     topics.SUPERVISOR_STATE: LATCHED,
 }
-"""The QoS every publisher of a project topic offers (and every subscriber requests)."""
+"""The QoS every publisher of a project topic offers (and every subscriber requests) in lockstep;
+in realtime the control topics are best effort (:func:`qos_for`)."""
 
 
-def qos_for(topic: str) -> QosSpec:
-    """The :class:`QosSpec` of a project topic; ``KeyError`` naming the known topics otherwise."""
+def control_qos(clock_mode: str) -> QosSpec:
+    """The control topics' profile on the ``realtime`` or ``lockstep`` clock (module doc)."""
+    if clock_mode not in ("realtime", "lockstep"):
+        raise ValueError(f"clock_mode must be 'realtime' or 'lockstep', got {clock_mode!r}")
+    return CONTROL_REALTIME if clock_mode == "realtime" else CONTROL
+
+
+def qos_for(topic: str, clock_mode: str = "lockstep") -> QosSpec:
+    """The :class:`QosSpec` of a project topic on that clock; ``KeyError`` naming the known topics
+    otherwise."""
+    if topic in CONTROL_TOPICS:
+        return control_qos(clock_mode)
     try:
         return TOPIC_QOS[topic]
     except KeyError:
@@ -111,13 +141,13 @@ def qos_for(topic: str) -> QosSpec:
         ) from None
 
 
-def recorder_qos(topic: str) -> QosSpec:
+def recorder_qos(topic: str, clock_mode: str = "lockstep") -> QosSpec:
     """The profile the recorder subscribes with: the topic's, with a :data:`RECORDER_DEPTH` history.
 
     Reliability and durability are the publisher's, so the subscription matches and, for latched
     topics, receives the last sample.
     """
-    spec = qos_for(topic)
+    spec = qos_for(topic, clock_mode)
     return QosSpec(
         spec.reliability, spec.durability, max(spec.depth, RECORDER_DEPTH), spec.lifespan_ns
     )

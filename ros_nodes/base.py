@@ -193,6 +193,48 @@ def declare_wake_interval(node: Node) -> float:
     )
 
 
+REALTIME_PRIORITY_PARAMETER = "realtime_priority"
+
+
+def declare_realtime_priority(node: Node) -> int:
+    """The ``realtime_priority`` parameter of every node (0: normal scheduling)."""
+    return params.declare(
+        node,
+        REALTIME_PRIORITY_PARAMETER,
+        0,
+        description="SCHED_FIFO priority of every thread of the node's process (executor and DDS "
+        "threads); 0: normal (SCHED_OTHER) scheduling. Needs CAP_SYS_NICE or an rtprio limit "
+        "(/etc/security/limits.conf); without it the node warns and runs normally",
+        ge=0,
+        le=99,
+    )
+
+
+def apply_realtime_priority(node: Node, priority: int) -> bool:
+    """Put every thread of this process under ``SCHED_FIFO`` at ``priority`` (if > 0).
+
+    ``sched_setscheduler`` acts on one thread, so each task of ``/proc/self/task`` is set: the
+    executor's and the DDS transport and event threads that deliver its messages. Threads started
+    later inherit the policy. Returns whether it was applied; refusal (no permission, not Linux)
+    is a warning, not an error: the node then runs under normal scheduling, with more jitter.
+    """
+    if priority <= 0:
+        return False
+    try:
+        tasks = [int(tid) for tid in os.listdir("/proc/self/task")]
+        for tid in tasks:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        node.get_logger().warning(
+            f"real-time scheduling unavailable ({exc}): running under normal scheduling, expect "
+            f"more jitter and lost cycles; grant CAP_SYS_NICE or an rtprio limit, or set "
+            f"{REALTIME_PRIORITY_PARAMETER} to 0 to silence this"
+        )
+        return False
+    node.get_logger().info(f"real-time scheduling: SCHED_FIFO {priority} on {len(tasks)} threads")
+    return True
+
+
 def settle_garbage_collector() -> None:
     """Move everything built at start-up out of the collector's reach (``gc.freeze``).
 
@@ -228,10 +270,17 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
         if isinstance(executor, LeanExecutor):
             executor.wake_interval_s = wake_interval_s
         executor.add_node(node)
+        apply_realtime_priority(node, declare_realtime_priority(node))
         settle_garbage_collector()
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except SystemError as exc:
+        # Ctrl-C in a terminal signals the whole process group: a KeyboardInterrupt raised while
+        # a pybind call (e.g. a client's take_response) runs comes out as a SystemError caused by
+        # it. That is the same clean exit; any other SystemError is a bug.
+        if not isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt):
+            raise
     except (_rclpy.RCLError, RuntimeError):
         # A signal shuts the context down from rclpy's handler while the executor is inside a
         # wait or a take; rclpy then raises RCLError or a pybind RuntimeError instead of

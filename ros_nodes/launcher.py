@@ -51,6 +51,22 @@ the recorder (1000-deep histories, so 1 s of slack) and the supervisor (its watc
 and preempting the loop's processes, once per message."""
 
 
+CONTROL_PATH = (
+    names.LOAD_SOURCE,
+    names.MODEL,
+    names.SETPOINT,
+    names.PLATFORM,
+    names.PROFILE_PLAYER,
+)
+"""Nodes whose every cycle is on the loop's critical path (realtime priority in realtime runs). The
+platform, whose timer is the loop's clock (the hardware loop, as in ros2_control), runs
+:data:`PLATFORM_RT_BOOST` above the others, so a busy stage never delays a tick."""
+PLATFORM_RT_BOOST = 10
+OBSERVER_RT_PRIORITY = 1
+"""SCHED_FIFO priority of the recorder and the supervisor in realtime runs with real-time
+scheduling: below the loop, above every normal process, so neither is starved by the loop."""
+
+
 class RunError(HybridTunnelError):
     """A run could not be started or did not end cleanly."""
 
@@ -211,6 +227,9 @@ class RunOptions:
     """After a node died, how long the supervisor may take to fault (heartbeat 3 s) before the
     launcher's own estop."""
     report: bool = True
+    rt_priority: int = 50
+    """SCHED_FIFO priority of the control-path nodes in realtime runs (0: normal scheduling); the
+    recorder and the supervisor get :data:`OBSERVER_RT_PRIORITY`, below them."""
     extra_params: dict[str, dict[str, Any]] = field(default_factory=dict)
     """Per-node parameter overrides (node name -> {name: value}); ``"/**"`` for all."""
 
@@ -252,6 +271,13 @@ def run_params(options: RunOptions, bag: Path, duration_s: float) -> dict[str, A
     }
     if options.profile is not None:
         per_node[names.PROFILE_PLAYER] = {"profile_file": str(options.profile.resolve())}
+    if options.clock == "realtime" and options.rt_priority > 0:
+        for node in CONTROL_PATH:
+            boost = PLATFORM_RT_BOOST if node == names.PLATFORM else 0
+            priority = min(options.rt_priority + boost, 99)
+            per_node.setdefault(node, {})["realtime_priority"] = priority
+        for node in (names.RECORDER, names.SUPERVISOR):
+            per_node[node]["realtime_priority"] = min(OBSERVER_RT_PRIORITY, options.rt_priority)
     for node, values in options.extra_params.items():
         if node == "/**":
             common.update(values)
@@ -286,6 +312,8 @@ class Launch:
         )
         if self.duration_s <= 0:
             raise ConfigError(f"--duration = {self.duration_s}: expected > 0 s")
+        if not 0 <= options.rt_priority <= 99:
+            raise ConfigError(f"--rt-priority = {options.rt_priority}: expected 0 to 99")
         self.bag = options.out or _default_out(options.mode, options.clock)
         if self.bag.exists():
             raise ConfigError(f"--out {self.bag}: exists already; not overwriting")
@@ -297,6 +325,8 @@ class Launch:
         self.reason = ""
         self.reason_state = ""
         self.lockstep_finished = False
+        self.node_values: dict[str, dict[str, str]] = {}
+        """The last diagnostics values of every node (e.g. the platform's loop timing)."""
         self.exit_codes: dict[str, int] = {}
         self.died: NodeProcess | None = None
         self.started_wall: float | None = None
@@ -342,6 +372,7 @@ class Launch:
         def on_diagnostics(msg: Any) -> None:
             for status in msg.status:
                 record = convert.diagnostic_from_msg(status)
+                self.node_values.setdefault(record.name, {}).update(record.values)
                 if record.name == names.SUPERVISOR:
                     self.reason = record.values.get("reason", "")
                     self.reason_state = record.values.get("state", "")

@@ -71,7 +71,7 @@ class LoadSource(LifecycleNode):
             )
         except HybridTunnelError as exc:
             return base.configure_failed(self, "configure", exc)
-        control = qos.to_rclpy(qos.CONTROL)
+        control = qos.to_rclpy(qos.control_qos(self.clock_mode))
         self._publisher = self.create_publisher(WrenchStamped, topics.BALANCE_WRENCH, control)
         self.create_subscription(
             JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True

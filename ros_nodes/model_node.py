@@ -69,7 +69,7 @@ class AeroelasticModel(Node):
         self._bad_inputs = 0
         self._status_counts = {status.name: 0 for status in KernelStatus}
         self._target_cdr = b""
-        control = qos.to_rclpy(qos.CONTROL)
+        control = qos.to_rclpy(qos.control_qos(self.clock_mode))
         self._publisher = self.create_publisher(JointTrajectory, topics.MODEL_TARGET, control)
         self.create_subscription(
             JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True

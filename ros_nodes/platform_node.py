@@ -74,6 +74,7 @@ class MotionPlatform(LifecycleNode):
         self._saturated_count = 0
         self._nonfinite_count = 0
         self._bad_setpoints = 0
+        self._late_setpoints = 0
         self._measured_cdr = b""
         self._motion = np.zeros((3, 2))
         self._fault = ""
@@ -102,7 +103,7 @@ class MotionPlatform(LifecycleNode):
             return base.configure_failed(self, "configure", exc)
         self._limits = config.platform.limits()
         self._platform = Platform(config.platform)
-        control = qos.to_rclpy(qos.CONTROL)
+        control = qos.to_rclpy(qos.control_qos(self.clock_mode))
         self._joint_state_pub = self.create_publisher(
             convert.JointState, topics.PLATFORM_JOINT_STATES, control
         )
@@ -216,11 +217,22 @@ class MotionPlatform(LifecycleNode):
                 "saturated_steps": self._saturated_count,
                 "nonfinite_commands": self._nonfinite_count,
                 "bad_setpoints": self._bad_setpoints,
+                **self._timing_values(),
                 "holding": self._hold is not None,
                 "fault": self._fault,
             },
             now=True,
         )
+
+    def _timing_values(self) -> dict[str, int]:
+        """Loop timing as the platform saw it (realtime): ticks its timer skipped, late ticks, and
+        ticks that found no answer yet to the previous tick's state (the command was older)."""
+        overrun = getattr(self, "_overrun", None)
+        return {
+            "missed_ticks": overrun.missed_cycles if overrun else 0,
+            "late_ticks": overrun.late_cycles if overrun else 0,
+            "late_setpoints": self._late_setpoints,
+        }
 
     # --- inputs ------------------------------------------------------------------------------
 
@@ -295,6 +307,8 @@ class MotionPlatform(LifecycleNode):
             self._command[0] = position
             self._command[1:] = 0.0
         else:
+            if self._setpoint_stamp_ns != self._last_stamp_ns:
+                self._late_setpoints += 1
             if self._hold is not None:
                 self._hold_ticks += 1
                 self._hold.at(self._hold_ticks * self.period_s, self._command)
@@ -323,6 +337,7 @@ class MotionPlatform(LifecycleNode):
                     "saturated_steps": self._saturated_count,
                     "nonfinite_commands": self._nonfinite_count,
                     "bad_setpoints": self._bad_setpoints,
+                    **self._timing_values(),
                 }
             )
 

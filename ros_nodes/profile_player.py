@@ -50,7 +50,7 @@ class ProfilePlayer(Node):
         self._plays = 0
         self._finished = False
         self._measured = np.zeros((3, 2))
-        control = qos.to_rclpy(qos.CONTROL)
+        control = qos.to_rclpy(qos.control_qos(self.clock_mode))
         self._publisher = self.create_publisher(JointTrajectory, topics.MODEL_TARGET, control)
         self.create_subscription(
             JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True

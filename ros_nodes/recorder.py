@@ -32,9 +32,12 @@ def message_class(type_name: str) -> Any:
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
-def run_topics() -> dict[str, tuple[str, qos.QosSpec]]:
-    """Every topic of a run: name -> (type, QoS offered by its publishers)."""
-    found = {name: (spec.type_name, qos.qos_for(name)) for name, spec in topics.TOPICS.items()}
+def run_topics(clock_mode: str = "lockstep") -> dict[str, tuple[str, qos.QosSpec]]:
+    """Every topic of a run on that clock: name -> (type, QoS offered by its publishers)."""
+    found = {
+        name: (spec.type_name, qos.qos_for(name, clock_mode))
+        for name, spec in topics.TOPICS.items()
+    }
     found.update(names.EXTRA_TOPICS)
     return found
 
@@ -44,7 +47,7 @@ class Recorder(Node):
 
     def __init__(self, *, node_name: str = names.RECORDER, **kwargs: object) -> None:
         super().__init__(node_name, **kwargs)
-        base.declare_clock_mode(self)
+        clock_mode = base.declare_clock_mode(self)
         config = base.declare_run_config(self, ())
         bag_path = params.declare(
             self, "bag_path", "", description="bag directory to create (must not exist)"
@@ -56,10 +59,10 @@ class Recorder(Node):
             bag_path,
             config_text=run_config_text(config),
             software_version=__version__,
-            custom_data={"mode": mode, "clock": self.get_parameter("clock_mode").value},
+            custom_data={"mode": mode, "clock": clock_mode},
         )
         self._count = 0
-        for topic, (type_name, offered) in sorted(run_topics().items()):
+        for topic, (type_name, offered) in sorted(run_topics(clock_mode).items()):
             self._writer.add_topic(topic, type_name, offered)
             depth_spec = qos.QosSpec(
                 offered.reliability,
@@ -81,7 +84,7 @@ class Recorder(Node):
             {"lifecycle": "configured", "bag": str(bag_path), "messages": 0},
         )
         self.create_timer(1.0, self._report, clock=base.steady_clock())
-        self.get_logger().info(f"recording {len(run_topics())} topics to {bag_path}")
+        self.get_logger().info(f"recording {len(run_topics(clock_mode))} topics to {bag_path}")
 
     def _on_message(self, topic: str, data: bytes, info: dict[str, int]) -> None:
         if self._writer is None:

@@ -4,7 +4,10 @@ Figures (all from the recorded messages, aligned by header stamp ``t_k``):
 
 - *achieved loop rate*: ``(n - 1) / (t_last - t_first)`` over the measured platform states;
 - *jitter*: the spread of the measured-state stamp intervals about the period (std, p99 of
-  ``|dt - T|``, largest interval), and *lost cycles* ``sum(max(round(dt / T) - 1, 0))``;
+  ``|dt - T|``, largest interval), and *cycles missing from the bag*: slots of the loop's period
+  grid from the first to the last recorded state, ``floor((t_last - t_first) / T) + 1``, without
+  a recorded state (a tick the platform skipped, or a message the recorder did not get; the
+  platform's own count of skipped ticks is ``platform_timing``, realtime only);
 - *latency* (realtime only; lockstep time is simulated): setpoint publish time (the sender's
   source timestamp, recorded as MCAP ``publish_time``) minus its stamp, which is the stamp of the
   measured state and of the balance wrench it answers: p50, p99, max;
@@ -30,6 +33,7 @@ import numpy as np
 
 from msgs_py import topics
 from msgs_py.bag import is_finished, mcap_file, read_bag
+from ros_nodes import names
 
 NS = 1e-9
 
@@ -159,7 +163,8 @@ def summarize(
         "p99_abs_us": float(np.percentile(deviation, 99) * 1e6),
         "max_interval_ms": float(np.max(dt) * 1e3),
     }
-    summary["lost_cycles"] = int(np.sum(np.maximum(np.round(dt / period_s) - 1, 0)))
+    slots = int((stamps[-1] - stamps[0]) // round(period_s / NS)) + 1
+    summary["lost_cycles"] = max(slots - int(stamps.size), 0)
     setpoint = series.get(topics.PLATFORM_SETPOINT, {"stamp": [], "publish": [], "value": []})
     summary["setpoints_missing"] = int(stamps.size - len(setpoint["stamp"]))
     if clock == "realtime" and setpoint["stamp"] and setpoint["publish"][0] is not None:
@@ -316,6 +321,13 @@ def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
         "bag_finalised": is_finished(bag),
         **summary,
     }
+    platform = getattr(run, "node_values", {}).get(names.PLATFORM, {})
+    if run.options.clock == "realtime" and "missed_ticks" in platform:
+        summary["platform_timing"] = {
+            key: int(platform[key])
+            for key in ("ticks", "missed_ticks", "late_ticks", "late_setpoints")
+            if key in platform
+        }
     summary["plots"] = plot(signals, series, bag, period_s)
     (bag / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     printer(format_summary(summary))
@@ -335,10 +347,17 @@ def format_summary(summary: dict[str, Any]) -> str:
         )
         lines.append(
             f"  loop rate {rate:.1f} Hz (target {summary['loop_rate_hz']:.0f} Hz), "
-            f"lost cycles {summary['lost_cycles']}, jitter std "
+            f"cycles missing from the bag {summary['lost_cycles']}, jitter std "
             f"{summary['jitter']['std_us']:.1f} us, p99 {summary['jitter']['p99_abs_us']:.1f} us, "
             f"max interval {summary['jitter']['max_interval_ms']:.2f} ms"
         )
+        timing = summary.get("platform_timing")
+        if timing:
+            lines.append(
+                f"  platform: {timing.get('ticks', 0)} ticks, {timing.get('missed_ticks', 0)} "
+                f"skipped by its timer, {timing.get('late_ticks', 0)} late (> 1.5 periods), "
+                f"{timing.get('late_setpoints', 0)} without the answer to the previous state"
+            )
         latency = summary.get("latency_balance_stamp_to_setpoint_publish")
         if latency:
             lines.append(

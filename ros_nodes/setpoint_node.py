@@ -104,7 +104,7 @@ class SetpointPublisher(Node):
         self._self_timer = None
         self._setpoint_cdr = b""
         self._setpoint_motion = np.zeros((3, 2))
-        control = qos.to_rclpy(qos.CONTROL)
+        control = qos.to_rclpy(qos.control_qos(self.clock_mode))
         self._publisher = self.create_publisher(JointTrajectory, topics.PLATFORM_SETPOINT, control)
         self.create_subscription(
             JointTrajectory, topics.MODEL_TARGET, self._on_target, control, raw=True

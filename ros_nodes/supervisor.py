@@ -165,7 +165,7 @@ class Supervisor(Node):
             convert.WrenchStamped,
             topics.BALANCE_WRENCH,
             self._on_wrench,
-            qos.to_rclpy(qos.CONTROL),
+            qos.to_rclpy(qos.control_qos(self.clock_mode)),
             raw=True,
         )
         self._lifecycle_clients = {

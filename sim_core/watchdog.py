@@ -148,9 +148,12 @@ class DivergenceWatchdog:
 class OverrunWatchdog:
     """Loop timing: one cycle longer than ``max_interval_s``, or too many late cycles.
 
-    A cycle is *late* when it lasts more than 1.5 nominal periods. The late fraction is taken over
-    the last ``window`` cycles (only once ``window`` cycles have been seen); ``max_late_fraction
-    = 1`` switches that criterion off.
+    A cycle is *late* when it lasts more than 1.5 nominal periods. :attr:`missed_cycles` counts
+    the periods that had no cycle at all, on the grid of a period timer started at the first tick
+    (as rcl's timers are: a late tick keeps its slot, a tick more than a period late is skipped):
+    ``floor((now - first) / period) + 1`` slots so far minus the ticks seen. The late fraction is
+    taken over the last ``window`` cycles (only once ``window`` cycles have been seen);
+    ``max_late_fraction = 1`` switches that criterion off.
     """
 
     def __init__(
@@ -184,14 +187,22 @@ class OverrunWatchdog:
         self._last_ns: int | None = None
         self.cycles = 0
         self.late_cycles = 0
+        self.missed_cycles = 0
+        self._missed_before = 0
+        self._first_ns = 0
+        self._ticks_since_first = 0
         self.max_seen_ns = 0
         self.trip: Trip | None = None
 
     def tick(self, now_ns: int) -> Trip | None:
         """One loop cycle completed at ``now_ns``."""
         if self._last_ns is None:
-            self._last_ns = now_ns
+            self._last_ns = self._first_ns = now_ns
+            self._ticks_since_first = 1
             return self.trip
+        self._ticks_since_first += 1
+        slots = (now_ns - self._first_ns) // self.period_ns + 1
+        self.missed_cycles = self._missed_before + max(slots - self._ticks_since_first, 0)
         interval = now_ns - self._last_ns
         self._last_ns = now_ns
         self.cycles += 1
@@ -229,6 +240,7 @@ class OverrunWatchdog:
     def restart(self) -> None:
         """Forget the last tick time (after a deliberate pause, e.g. deactivation)."""
         self._last_ns = None
+        self._missed_before = self.missed_cycles
 
 
 class TrackingWatchdog:

@@ -118,7 +118,10 @@ class Rig:
             DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.to_rclpy(qos.DIAGNOSTICS)
         )
         node.create_subscription(
-            JointTrajectory, topics.PLATFORM_SETPOINT, on_setpoint, qos.to_rclpy(qos.CONTROL)
+            JointTrajectory,
+            topics.PLATFORM_SETPOINT,
+            on_setpoint,
+            qos.to_rclpy(qos.control_qos(self.clock)),
         )
         answers: list[str] = []
 

@@ -70,7 +70,11 @@ def test_topic_types_and_qos(graph: NodeSet, topic: str) -> None:
         if topic in names.EXTRA_TOPICS
         else topics.TOPICS[topic].type_name
     )
-    spec = names.EXTRA_TOPICS[topic][1] if topic in names.EXTRA_TOPICS else qos.qos_for(topic)
+    spec = (
+        names.EXTRA_TOPICS[topic][1]
+        if topic in names.EXTRA_TOPICS
+        else qos.qos_for(topic, "realtime")  # the graph runs on the realtime clock
+    )
     infos = _wait_topic(graph, topic, PUBLISHERS[topic])
     for info in infos:
         if info.node_name not in PUBLISHERS[topic]:

@@ -137,7 +137,7 @@ def test_garbage_targets_never_leave_the_envelope(tmp_path: Path) -> None:
                     if "envelope guard" in record.message:
                         status["guard_reports"] += 1
 
-        control = qos.to_rclpy(qos.CONTROL)
+        control = qos.to_rclpy(qos.control_qos("realtime"))  # the node runs on the realtime clock
         node.create_subscription(JointTrajectory, topics.PLATFORM_SETPOINT, on_setpoint, control)
         node.create_subscription(
             DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.to_rclpy(qos.DIAGNOSTICS)

@@ -79,6 +79,22 @@ def test_overrun_single_long_cycle_and_late_fraction() -> None:
         OverrunWatchdog("loop", 0.001, 0.0005)
 
 
+def test_overrun_counts_skipped_timer_slots_not_late_ticks() -> None:
+    watchdog = OverrunWatchdog("loop", 0.001, 0.5)
+    # tick times (us) of a 1 ms timer: 2.4 is late (slot 2 kept), 3 is skipped (4.0 is slot 4),
+    # 5 is skipped, 7 and 8 skipped (9.0), then 11..19 skipped (20.0)
+    ticks_us = [0, 1000, 2400, 4000, 6400, 9000, 10_000, 20_000]
+    skipped = [0, 0, 0, 1, 2, 4, 4, 13]  # slots floor(t / 1 ms) + 1 so far minus ticks so far
+    for k, (t_us, expected) in enumerate(zip(ticks_us, skipped, strict=True)):
+        watchdog.tick(t_us * 1000)
+        assert watchdog.missed_cycles == expected, (k, watchdog.missed_cycles)
+    assert watchdog.late_cycles == 4  # intervals 1.6, 2.4, 2.6 and 10 ms; 1.4 ms is not late
+    watchdog.restart()  # a pause is not a miss; the count goes on from there
+    watchdog.tick(100_000_000)
+    watchdog.tick(100_000_000 + 3_000_000)
+    assert watchdog.missed_cycles == 13 + 2
+
+
 def test_tracking_needs_consecutive_samples() -> None:
     watchdog = TrackingWatchdog((0.01, 0.1), n_consecutive=3)
     assert watchdog.check((0.0, 0.0), (0.02, 0.0), 0) is None

@@ -29,6 +29,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     parser.add_argument(
         "--domain-id", type=int, default=None, metavar="N", help="ROS_DOMAIN_ID (default: free)"
     )
+    parser.add_argument(
+        "--rt-priority",
+        type=int,
+        default=50,
+        metavar="N",
+        help="realtime clock: SCHED_FIFO priority 1-99 of the loop's nodes (the recorder and "
+        "supervisor run just above normal processes); 0: normal scheduling. Needs CAP_SYS_NICE or "
+        "an rtprio limit, else each node warns and runs normally (default: 50, as ros2_control)",
+    )
     parser.set_defaults(handler=handle)
 
 
@@ -48,5 +57,6 @@ def handle(args: argparse.Namespace) -> int:
         profile=args.profile,
         out=args.out,
         domain_id=args.domain_id,
+        rt_priority=args.rt_priority,
     )
     return launch(options, lambda text: print(text, flush=True))
