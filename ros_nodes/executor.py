@@ -26,8 +26,16 @@ Batching: with :attr:`LeanExecutor.wake_interval_s` > 0 the executor waits at le
 1 kHz wrench watchdog) then costs one wake-up per interval instead of one per message, and does not
 preempt the loop's processes on every sample. Its reactions are delayed by up to the interval.
 
-Everything stays in the wait set, parameter services included: a parameter can still be set on a
-running node. ``spin_until_future_complete`` and ``spin_once_until_future_complete`` are rclpy's.
+Hot and cold entities: most wake-ups are for a control subscription or the loop timer, yet a wait
+over every entity costs one rcl call per service (7 to 12 per node) and per QoS event, before and
+after each wait. So the executor waits on a *hot* wait set (subscriptions, timers, guard
+conditions) and, at least every :attr:`LeanExecutor.cold_period_s` (wall time), on the full one
+that adds services, clients and waitables (QoS events). A service request, a client's response or
+a QoS event is therefore handled within ``cold_period_s`` (5 ms), a message or a timer at once.
+Nodes that batch (``wake_interval_s`` > 0) always wait on the full set.
+
+Everything stays reachable, parameter services included: a parameter can still be set on a running
+node. ``spin_until_future_complete`` and ``spin_once_until_future_complete`` are rclpy's.
 Exceptions from callbacks propagate out of :meth:`spin_once` / :meth:`spin` as in rclpy.
 
 It relies on documented-by-source internals of rclpy Jazzy (``Executor._tasks``, ``_guard``,
@@ -59,11 +67,15 @@ class LeanExecutor(SingleThreadedExecutor):
     """The same with a wake interval (batching): everything queued."""
     wake_interval_s = 0.0
     """Shortest wall time between two wake-ups; 0: wake on every event (module doc)."""
+    cold_period_s = 0.005
+    """Longest wall time between two waits on the full wait set (module doc); 0: always full."""
 
     def __init__(self, *, context: Any = None) -> None:
         super().__init__(context=context)
         self._dirty = True
         self._wait_set: Any = None
+        self._hot_wait_set: Any = None
+        self._next_full = 0.0
         self._subs: dict[int, Any] = {}
         self._timers: dict[int, Any] = {}
         self._clients: dict[int, tuple[Any, Any]] = {}
@@ -129,8 +141,9 @@ class LeanExecutor(SingleThreadedExecutor):
             [t.handle for t, _, _ in timers.values()],
             guard_handles,
         )
-        if self._wait_set is not None:
-            self._wait_set.destroy_when_not_in_use()
+        for old in (self._wait_set, self._hot_wait_set):
+            if old is not None:
+                old.destroy_when_not_in_use()
         with self._context.handle:
             self._wait_set = _rclpy.WaitSet(
                 len(subs) + n_extra.get("subscriptions", 0),
@@ -141,23 +154,28 @@ class LeanExecutor(SingleThreadedExecutor):
                 n_events,
                 self._context.handle,
             )
+            self._hot_wait_set = _rclpy.WaitSet(
+                len(subs), len(guard_handles), len(timers), 0, 0, 0, self._context.handle
+            )
+        self._next_full = 0.0
 
-    def _fill(self) -> Any:
-        wait_set = self._wait_set
+    def _fill(self, full: bool) -> Any:
+        wait_set = self._wait_set if full else self._hot_wait_set
         wait_set.clear_entities()
         subs, clients, services, timers, guards = self._handles
         for handle in subs:
             wait_set.add_subscription(handle)
-        for handle in clients:
-            wait_set.add_client(handle)
-        for handle in services:
-            wait_set.add_service(handle)
         for handle in timers:
             wait_set.add_timer(handle)
         for handle in guards:
             wait_set.add_guard_condition(handle)
-        for waitable, _ in self._waitables:
-            waitable.add_to_wait_set(wait_set)
+        if full:
+            for handle in clients:
+                wait_set.add_client(handle)
+            for handle in services:
+                wait_set.add_service(handle)
+            for waitable, _ in self._waitables:
+                waitable.add_to_wait_set(wait_set)
         return wait_set
 
     # --- running ---------------------------------------------------------------------------
@@ -184,11 +202,17 @@ class LeanExecutor(SingleThreadedExecutor):
             self._run_tasks()
         if self._dirty or self._wait_set is None:
             self._rebuild()
+        now = time.monotonic()
+        full = self.wake_interval_s > 0 or self.cold_period_s <= 0 or now >= self._next_full
+        if not full and timeout_nsec != 0:  # wake for the next full wait at the latest
+            until_full = max(int((self._next_full - now) * 1e9), 0)
+            timeout_nsec = until_full if timeout_nsec < 0 else min(timeout_nsec, until_full)
         try:
-            wait_set = self._fill()
+            wait_set = self._fill(full)
         except InvalidHandle:  # an entity was destroyed since the last rebuild
             self._rebuild()
-            wait_set = self._fill()
+            full = True
+            wait_set = self._fill(full)
         if self.wake_interval_s > 0:
             pause = self._last_wake + self.wake_interval_s - time.monotonic()
             if pause > 0 and timeout_nsec != 0:
@@ -199,16 +223,23 @@ class LeanExecutor(SingleThreadedExecutor):
                     timeout_nsec = max(timeout_nsec - int(pause * 1e9), 0)
         wait_set.wait(timeout_nsec)
         self._last_wake = time.monotonic()
+        if full:
+            self._next_full = self._last_wake + self.cold_period_s
         if self._is_shutdown:
             raise ShutdownException()
-        if not self._context.ok():
+        guards_ready = wait_set.get_ready_entities("guard_condition")
+        # a shutdown triggers the executor's guard condition (rclpy's on_shutdown -> wake)
+        if (full or guards_ready) and not self._context.ok():
             raise ExternalShutdownException()
         timers_ready = wait_set.get_ready_entities("timer")
         subs_ready = wait_set.get_ready_entities("subscription")
-        guards_ready = wait_set.get_ready_entities("guard_condition")
-        clients_ready = wait_set.get_ready_entities("client")
-        services_ready = wait_set.get_ready_entities("service")
-        ready_waitables = [(w, n) for w, n in self._waitables if w.is_ready(wait_set)]
+        if full:
+            clients_ready = wait_set.get_ready_entities("client")
+            services_ready = wait_set.get_ready_entities("service")
+            ready_waitables = [(w, n) for w, n in self._waitables if w.is_ready(wait_set)]
+        else:
+            clients_ready = services_ready = []
+            ready_waitables = []
         for gc, _ in self._guard_list:
             if gc.handle.pointer in guards_ready:
                 gc._executor_triggered = True
@@ -289,7 +320,8 @@ class LeanExecutor(SingleThreadedExecutor):
 
     def shutdown(self, timeout_sec: float | None = None) -> bool:
         done = super().shutdown(timeout_sec)
-        if self._wait_set is not None:
-            self._wait_set.destroy_when_not_in_use()
-            self._wait_set = None
+        for wait_set in (self._wait_set, self._hot_wait_set):
+            if wait_set is not None:
+                wait_set.destroy_when_not_in_use()
+        self._wait_set = self._hot_wait_set = None
         return done
