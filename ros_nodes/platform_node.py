@@ -43,7 +43,7 @@ from trajectory_msgs.msg import JointTrajectory
 from msgs_py import convert, qos, topics, wire
 from ros_nodes import base, names, params, wire_io
 from sim_core.errors import HybridTunnelError
-from sim_core.platform import Platform, PlatformStatus
+from sim_core.platform import Platform, PlatformStatus, extrapolate_command
 from sim_core.watchdog import (
     OverrunWatchdog,
     StaleWatchdog,
@@ -66,6 +66,7 @@ class MotionPlatform(LifecycleNode):
         self._active = False
         self._command = np.zeros((3, 2))
         self._setpoint = np.zeros((3, 2))
+        self._incoming = np.zeros((3, 2))
         self._setpoint_stamp_ns = -1
         self._have_setpoint = False
         self._k = 0
@@ -168,6 +169,17 @@ class MotionPlatform(LifecycleNode):
             description="ticks in a row beyond the bound before the tracking watchdog trips",
             ge=1,
         )
+        extrapolate_s = params.declare(
+            self,
+            "late_setpoint_extrapolation_s",
+            5 * period_s,
+            description="realtime: a setpoint answering an older state than the previous tick's "
+            "is carried along its motion (p + v dt + a dt^2/2) by up to this much instead of being "
+            "held, so a late answer does not add a period of delay; 0: hold it",
+            unit="s",
+            ge=0.0,
+        )
+        self._extrapolate_ns = round(extrapolate_s * 1e9)
         self._stale = StaleWatchdog(topics.PLATFORM_SETPOINT, timeout_s)
         self._overrun = OverrunWatchdog(
             "platform loop", period_s, max_interval_s, max_late_fraction=late_fraction
@@ -237,7 +249,7 @@ class MotionPlatform(LifecycleNode):
     # --- inputs ------------------------------------------------------------------------------
 
     def _on_setpoint(self, data: bytes) -> None:
-        stamp_ns, problem = wire_io.motion_from_cdr(data, self._setpoint)
+        stamp_ns, problem = wire_io.motion_from_cdr(data, self._incoming)
         if stamp_ns is None or problem:
             self._bad_setpoints += 1
             self.get_logger().error(
@@ -252,6 +264,7 @@ class MotionPlatform(LifecycleNode):
             if not self._stale.armed:
                 self._stale.arm(now)
             self._stale.feed(now)
+        self._setpoint[:] = self._incoming
         if self._hold is None:
             self._command[:] = self._setpoint
         self._have_setpoint = True
@@ -307,8 +320,11 @@ class MotionPlatform(LifecycleNode):
             self._command[0] = position
             self._command[1:] = 0.0
         else:
-            if self._setpoint_stamp_ns != self._last_stamp_ns:
+            late_ns = self._last_stamp_ns - self._setpoint_stamp_ns
+            if late_ns > 0:  # the answer to the previous tick's state has not arrived
                 self._late_setpoints += 1
+                if self._hold is None and self._have_setpoint and late_ns <= self._extrapolate_ns:
+                    extrapolate_command(self._setpoint, late_ns * 1e-9, self._limits, self._command)
             if self._hold is not None:
                 self._hold_ticks += 1
                 self._hold.at(self._hold_ticks * self.period_s, self._command)

@@ -11,7 +11,9 @@ Figures (all from the recorded messages, aligned by header stamp ``t_k``):
 - *latency* (realtime only; lockstep time is simulated): setpoint publish time (the sender's
   source timestamp, recorded as MCAP ``publish_time``) minus its stamp, which is the stamp of the
   measured state and of the balance wrench it answers: p50, p99, max;
-- *J-metrics* against the offline free-flight reference (``sim_core.simulation``), through
+- *J-metrics* over the test proper (up to the supervisor leaving ``running``: the stop's return
+  to neutral is not the test; ``j_metrics_window_s``) against the offline free-flight reference
+  (``sim_core.simulation``), through
   ``sim_core.simulation.hybrid_summary`` on the recorded signals, the reference interpolated onto
   the recorded stamps (exact on the lockstep grid). The reference is computed in a child process
   with single-threaded BLAS (see :func:`reference_columns`).
@@ -220,10 +222,38 @@ def summarize(
                 "peak_root_bending_moment_nm": float(np.max(np.abs(reference["moment_x_nm"])))
             },
         )
-        summary["j_metrics"] = hybrid_summary(signals["t_s"], signals, ref, period_s)
+        # the J-metrics judge the test, not the stop: up to the supervisor leaving `running`
+        stop_ns = _stop_log_ns(series, clock)
+        window = np.asarray(common, dtype=np.int64) < (stop_ns if stop_ns is not None else 2**62)
+        if window.sum() >= 2:
+            judged = {name: values[window] for name, values in signals.items()}
+            ref.columns = {name: values[window] for name, values in columns.items()}
+            summary["j_metrics"] = hybrid_summary(judged["t_s"], judged, ref, period_s)
+            summary["j_metrics_window_s"] = float(judged["t_s"][-1])
+        else:
+            summary["j_metrics"] = None
     else:
         summary["j_metrics"] = None
     return summary, signals
+
+
+def _stop_log_ns(series: dict[str, Any], clock: str) -> int | None:
+    """Time at which the supervisor left ``running`` (stopping, fault, done), if it did.
+
+    Realtime: the state message's publish (source) time, on the stamps' clock, since the recorder
+    logs in batches up to 20 ms late; lockstep: its log time (sim time, as the stamps).
+    """
+    entry = series.get(topics.SUPERVISOR_STATE, {"stamp": [], "value": [], "publish": []})
+    times = entry["stamp"]
+    if clock == "realtime" and None not in entry["publish"]:
+        times = entry["publish"]
+    was_running = False
+    for stamp_ns, state in zip(times, entry["value"], strict=True):
+        if state == names.RUNNING:
+            was_running = True
+        elif was_running and state in (names.STOPPING, names.FAULT, names.DONE):
+            return int(stamp_ns)
+    return None
 
 
 def plot(

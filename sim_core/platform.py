@@ -227,6 +227,29 @@ class PlatformStatus(enum.IntEnum):
     """A command was NaN or infinite; that axis kept its last finite command."""
 
 
+def extrapolate_command(
+    setpoint: np.ndarray, dt_s: float, limits: tuple[AxisLimits, AxisLimits], out: np.ndarray
+) -> np.ndarray:
+    """A late setpoint carried ``dt_s`` further along its own motion, into ``out`` (3, 2).
+
+    The realtime platform applies at tick ``k`` the answer to its state of tick ``k - 1``; when
+    that answer is late, the newest setpoint answers an older state and, held, would add a period
+    of transport delay for that tick. Its position, velocity and acceleration give the motion it
+    was on: ``p + v dt + a dt^2 / 2``, ``v + a dt``, ``a`` (exact for the constant-acceleration
+    segment, first order in the jerk), the position clamped to the stroke. ``setpoint`` rows are
+    positions, velocities, accelerations; columns :data:`AXES`.
+    """
+    if not dt_s >= 0.0:
+        raise ValueError(f"dt_s = {dt_s}: expected >= 0 s")
+    position, velocity, acceleration = setpoint
+    out[0] = position + velocity * dt_s + 0.5 * acceleration * dt_s * dt_s
+    out[1] = velocity + acceleration * dt_s
+    out[2] = acceleration
+    for axis, axis_limits in enumerate(limits):
+        out[0, axis] = min(max(out[0, axis], axis_limits.stroke_min), axis_limits.stroke_max)
+    return out
+
+
 class PlatformMeasurement:
     """Measured platform state, two-element arrays in :data:`AXES` order (reused every step)."""
 

@@ -20,6 +20,7 @@ from sim_core.platform import (
     PlatformConfig,
     PlatformStatus,
     ServoAxisConfig,
+    extrapolate_command,
 )
 from sim_core.schema import from_mapping
 
@@ -254,3 +255,38 @@ def test_linear_command_interpolation_tracks_a_ramp_exactly_with_feedforward() -
         )
     assert errors["linear"][0] < 1e-12 and errors["linear"][1] < 1e-10, errors
     assert errors["hold"][0] > 1e-6, errors
+
+
+def test_late_setpoint_extrapolation_follows_a_jerk_limited_motion() -> None:
+    # a constant-jerk motion p(t) = p0 + v0 t + a0 t^2 / 2 + j t^3 / 6 per axis: carrying its
+    # state at t0 over dt by constant acceleration misses p by exactly j dt^3 / 6, v by j dt^2 / 2
+    jerk = np.array([80.0, 400.0])
+    p0, v0, a0 = np.array([0.01, -0.02]), np.array([0.1, 0.5]), np.array([-2.0, 9.0])
+    t0, dt = 0.013, 0.001
+
+    def state(t: float) -> np.ndarray:
+        return np.array(
+            [
+                p0 + v0 * t + a0 * t**2 / 2 + jerk * t**3 / 6,
+                v0 + a0 * t + jerk * t**2 / 2,
+                a0 + jerk * t,
+            ]
+        )
+
+    limits = PlatformConfig().limits()
+    out = extrapolate_command(state(t0), dt, limits, np.empty((3, 2)))
+    exact = state(t0 + dt)
+    np.testing.assert_allclose(exact[0] - out[0], jerk * dt**3 / 6, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(exact[1] - out[1], jerk * dt**2 / 2, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(exact[2] - out[2], jerk * dt, rtol=1e-9)
+    held = extrapolate_command(state(t0), 0.0, limits, np.empty((3, 2)))
+    np.testing.assert_array_equal(held, state(t0))
+
+
+def test_late_setpoint_extrapolation_stays_in_the_stroke() -> None:
+    heave, pitch = PlatformConfig().limits()
+    setpoint = np.array([[heave.stroke_max - 1e-4, pitch.stroke_min + 1e-4], [0.5, -2.0], [0, 0]])
+    out = extrapolate_command(setpoint, 0.002, (heave, pitch), np.empty((3, 2)))
+    assert out[0, 0] == heave.stroke_max and out[0, 1] == pitch.stroke_min
+    with pytest.raises(ValueError, match="dt_s"):
+        extrapolate_command(setpoint, -1e-3, (heave, pitch), out)
