@@ -42,9 +42,10 @@ from time import monotonic_ns
 from typing import Any, Final, Literal, NamedTuple
 
 import yaml
+from mcap.data_stream import RecordBuilder
 from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import NonSeekingReader, make_reader
-from mcap.records import Attachment, Metadata
+from mcap.records import Attachment, ChunkIndex, Metadata
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
@@ -106,6 +107,50 @@ class _Topic:
     sequence: int = 0
 
 
+class _CompactChunkIndexes(list[Any]):
+    """The MCAP writer's chunk-index list, kept as serialized records (~100 bytes per chunk).
+
+    ``mcap.writer.Writer`` (1.6.0, pinned) keeps one ``ChunkIndex`` object per chunk until
+    ``finish()`` writes them into the summary section: about 1.3 KiB of Python objects per chunk,
+    so a long recording grew by MiBs per ten minutes (``benchmarks/soak.py``). This list serializes
+    each index as it is appended, into one ``bytearray``, and hands ``finish()`` a single record
+    group that writes the same bytes. The file is byte-for-byte what the plain writer produces.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._records = bytearray()
+        self._count = 0
+
+    def append(self, index: ChunkIndex) -> None:
+        builder = RecordBuilder()
+        index.write(builder)
+        self._records += builder.end()
+        self._count += 1
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __bool__(self) -> bool:
+        return self._count > 0
+
+    def __iter__(self) -> Iterator[_SerializedRecords]:
+        if self._count:
+            yield _SerializedRecords(self._records)
+
+
+class _SerializedRecords:
+    """Records already serialized: ``write`` copies them into the builder."""
+
+    __slots__ = ("data",)
+
+    def __init__(self, data: bytearray) -> None:
+        self.data = data
+
+    def write(self, builder: RecordBuilder) -> None:
+        builder.write(self.data)
+
+
 class BagWriter:
     """Writes one rosbag2/MCAP bag directory; see the module docstring for the format.
 
@@ -164,6 +209,7 @@ class BagWriter:
             chunk_size=chunk_size_bytes,
             compression=_COMPRESSION[compression],
         )
+        self._mcap._Writer__chunk_indices = _CompactChunkIndexes()  # type: ignore[attr-defined]
         self._mcap.start(profile=PROFILE, library=f"hybrid-tunnel/{version}")
         self._mcap.add_metadata(RUN_METADATA_NAME, dict(self._custom_data))
         if config_text:

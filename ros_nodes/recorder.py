@@ -62,6 +62,7 @@ class Recorder(Node):
             custom_data={"mode": mode, "clock": clock_mode},
         )
         self._count = 0
+        self._control_subscriptions: dict[str, Any] = {}
         for topic, (type_name, offered) in sorted(run_topics(clock_mode).items()):
             self._writer.add_topic(topic, type_name, offered)
             depth_spec = qos.QosSpec(
@@ -70,20 +71,29 @@ class Recorder(Node):
                 max(offered.depth, qos.RECORDER_DEPTH),
                 offered.lifespan_ns,
             )
-            self.create_subscription(
+            subscription = self.create_subscription(
                 message_class(type_name),
                 topic,
                 lambda data, info, topic=topic: self._on_message(topic, data, info),
                 qos.to_rclpy(depth_spec),
                 raw=True,
             )
+            if topic in qos.CONTROL_TOPICS:
+                self._control_subscriptions[topic] = subscription
         self.diagnostics = base.Diagnostics(self, names.RECORDER)
+        self._unmatched = ",".join(sorted(self._control_subscriptions))
         self.diagnostics.update(
             convert.DiagnosticLevel.OK,
-            "recording",
-            {"lifecycle": "configured", "bag": str(bag_path), "messages": 0},
+            "recording; waiting for the control topics' publishers",
+            {
+                "lifecycle": "configured",
+                "bag": str(bag_path),
+                "messages": 0,
+                "unmatched_topics": self._unmatched,
+            },
         )
         self.create_timer(1.0, self._report, clock=base.steady_clock())
+        self._match_timer = self.create_timer(0.05, self._check_matched, clock=base.steady_clock())
         self.get_logger().info(f"recording {len(run_topics(clock_mode))} topics to {bag_path}")
 
     def _on_message(self, topic: str, data: bytes, info: dict[str, int]) -> None:
@@ -93,6 +103,22 @@ class Recorder(Node):
         publish_ns = int(info.get("source_timestamp", stamp_ns)) if info else stamp_ns
         self._writer.write_serialized(topic, stamp_ns, data, publish_time_ns=publish_ns)
         self._count += 1
+
+    def _check_matched(self) -> None:
+        """Report which control topics have no matched publisher yet. DDS matches endpoints
+        after the nodes appear; the supervisor arms only once this is empty, so the bag holds a
+        run's first messages too (a volatile sample sent before the match is not delivered)."""
+        unmatched = ",".join(
+            sorted(
+                t for t, sub in self._control_subscriptions.items() if not sub.get_publisher_count()
+            )
+        )
+        if unmatched != self._unmatched:
+            self._unmatched = unmatched
+            message = "recording" if not unmatched else "recording; waiting for publishers"
+            self.diagnostics.update(
+                convert.DiagnosticLevel.OK, message, {"unmatched_topics": unmatched}, now=True
+            )
 
     def _report(self) -> None:
         if self._writer is not None:

@@ -250,6 +250,10 @@ class Supervisor(Node):
                 f"nodes not reporting (no diagnostics for {self.heartbeat_timeout_s} s): "
                 + ", ".join(silent)
             )
+        if names.RECORDER in self.required:
+            unmatched = self._node_status.get(names.RECORDER, {}).get("unmatched_topics", "?")
+            if unmatched:
+                return f"the recorder has not matched the publishers of: {unmatched}"
         return ""
 
     # --- services ----------------------------------------------------------------------------

@@ -353,3 +353,35 @@ def test_truncated_file_yields_a_prefix_of_the_messages(
         assert len(got) >= previous, f"cut at byte {cut}: fewer messages than a shorter cut"
         previous = len(got)
     assert previous == len(full), "cutting only the final magic byte must lose no message"
+
+
+def test_compact_chunk_index_writes_what_the_plain_mcap_writer_writes() -> None:
+    """The recorder's memory-lean chunk index (``msgs_py.bag._CompactChunkIndexes``) must leave
+    the file byte-for-byte as mcap's own writer makes it, every chunk indexed."""
+    import io
+
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    from msgs_py.bag import _CompactChunkIndexes
+
+    def write(compact: bool) -> bytes:
+        stream = io.BytesIO()
+        writer = Writer(stream, chunk_size=200)
+        if compact:
+            writer._Writer__chunk_indices = _CompactChunkIndexes()  # type: ignore[attr-defined]
+        writer.start(profile="ros2", library="test")
+        schema = writer.register_schema("s", "ros2msg", b"")
+        channels = [writer.register_channel(t, "cdr", schema) for t in ("/a", "/b")]
+        for i in range(3000):
+            writer.add_message(channels[i % 3 == 0], log_time=i, publish_time=i, data=bytes(40))
+        writer.finish()
+        return stream.getvalue()
+
+    compact = write(True)
+    assert compact == write(False)
+    reader = make_reader(io.BytesIO(compact))
+    summary = reader.get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert len(summary.chunk_indexes) == summary.statistics.chunk_count > 100
+    assert sum(1 for _ in reader.iter_messages()) == 3000
