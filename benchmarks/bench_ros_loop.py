@@ -12,7 +12,7 @@ figure: the setpoint's DDS source timestamp minus its header stamp, which is the
 and so the balance sample's stamp); cycles lost, as the platform counts them (periods its 1 kHz
 timer skipped: no tick, no state, no command; ``platform_timing`` of the summary), with the ticks
 that found no answer yet to the previous state beside them; messages missing from the bag per
-control topic (platform ticks minus recorded samples); CPU per process (% of one core,
+control topic (recorded measured states minus recorded answers); CPU per process (% of one core,
 ``/proc/PID/stat`` over the middle of the run); and the ratios loop / relay of p50 and p99. The
 goals (issue 4): p50 within 1.5x of the relay's, at most 1 % of cycles lost. Nothing is asserted.
 
@@ -222,8 +222,10 @@ def loop_figures(run: dict[str, Any]) -> dict[str, Any]:
         ),
         "late_setpoints": timing.get("late_setpoints"),
         "bag_gaps_cycles": summary.get("lost_cycles"),
-        "messages_missing_in_bag": {
-            topic: ticks - counts[topic] for topic in CONTROL_TOPICS if topic in counts and ticks
+        "messages_missing_in_bag": {  # each stage answers every measured state once
+            topic: counts[CONTROL_TOPICS[0]] - counts[topic]
+            for topic in CONTROL_TOPICS[1:4]
+            if topic in counts and CONTROL_TOPICS[0] in counts
         },
         "cpu_percent": run["cpu_percent"],
         "exit_code": run["exit_code"],
