@@ -329,6 +329,8 @@ class Launch:
         """The last diagnostics values of every node (e.g. the platform's loop timing)."""
         self.exit_codes: dict[str, int] = {}
         self.died: NodeProcess | None = None
+        self.interrupted = False
+        """SIGINT or SIGTERM arrived (the run stops at the next wait)."""
         self.started_wall: float | None = None
         self.ended_wall: float | None = None
 
@@ -404,12 +406,16 @@ class Launch:
                 raise NodeDied(process)
 
     def spin_until(self, done: Callable[[], bool], timeout_s: float, what: str) -> None:
-        """Spin the launcher node until ``done()`` (bounded); a node death ends the wait."""
+        """Spin the launcher node until ``done()`` (bounded); a node death ends the wait, and so
+        does an interrupt (:attr:`interrupted`, set by :func:`launch`'s signal handlers), raised
+        here as ``KeyboardInterrupt``: between callbacks, never inside a pybind call."""
         deadline = time.monotonic() + timeout_s
         while not done():
             self._check_children()
             if time.monotonic() > deadline:
                 raise RunError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+            if self.interrupted:
+                raise KeyboardInterrupt
             self._executor.spin_once(timeout_sec=0.05)
 
     def call(self, service: str, timeout_s: float = 10.0) -> tuple[bool, str]:
@@ -553,10 +559,13 @@ def launch(options: RunOptions, printer: Callable[[str], None] = print) -> int:
     interrupted = False
     error: HybridTunnelError | None = None
 
-    def on_sigterm(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
+    def on_signal(signum: int, frame: object) -> None:
+        # A KeyboardInterrupt raised asynchronously inside a pybind call (a take, a wait) comes
+        # out as a RuntimeError or SystemError: flag it, and let spin_until raise it between
+        # callbacks. A signal during the shutdown itself changes nothing (it is bounded).
+        run.interrupted = True
 
-    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         try:
             run.start()
@@ -569,7 +578,8 @@ def launch(options: RunOptions, printer: Callable[[str], None] = print) -> int:
         finally:
             run.shutdown()
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     bad_exits = {name: code for name, code in run.exit_codes.items() if code != 0}
     summary: dict[str, Any] | None = None
     if options.report and run.bag.is_dir():
