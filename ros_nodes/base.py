@@ -235,6 +235,15 @@ def apply_realtime_priority(node: Node, priority: int) -> bool:
     return True
 
 
+def apply_normal_scheduling() -> None:
+    """Every thread of this process back to ``SCHED_OTHER`` (best effort, never raises)."""
+    try:
+        for tid in os.listdir("/proc/self/task"):
+            os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):
+        pass
+
+
 def settle_garbage_collector() -> None:
     """Move everything built at start-up out of the collector's reach (``gc.freeze``).
 
@@ -258,6 +267,7 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     rclpy.init(args=list(args) if args is not None else sys.argv)
     node: Node | None = None
     executor: Executor | None = None
+    realtime = False
     exit_code = 0
     try:
         node = factory()
@@ -270,7 +280,7 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
         if isinstance(executor, LeanExecutor):
             executor.wake_interval_s = wake_interval_s
         executor.add_node(node)
-        apply_realtime_priority(node, declare_realtime_priority(node))
+        realtime = apply_realtime_priority(node, declare_realtime_priority(node))
         settle_garbage_collector()
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -291,6 +301,8 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
         print(f"{getattr(node, 'get_name', lambda: 'node')()}: error: {exc}", file=sys.stderr)
         exit_code = exc.exit_code
     finally:
+        if realtime:  # tear down under normal scheduling, as everything else is torn down
+            apply_normal_scheduling()
         if executor is not None:
             # Release the executor's wait set before the node's entities go: destroying them
             # under a live wait set is a use-after-free in rcl (seen as SIGSEGV at exit).

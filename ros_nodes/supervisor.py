@@ -372,10 +372,14 @@ class Supervisor(Node):
     # --- inputs ------------------------------------------------------------------------------
 
     def _on_wrench(self, data: bytes) -> None:
-        self._last_wrench_ns = base.now_ns(self)
+        stamp_ns, problem = wire_io.wrench_from_cdr(data, self._wrench)
+        # freshness by the sample's own stamp (the balance sample time), not by when this
+        # batching node got to it: in lockstep a wake-up may take the wrenches and then a /clock
+        # several steps newer, which by receive time would read as a stale balance
+        seen_ns = stamp_ns if stamp_ns is not None else base.now_ns(self)
+        self._last_wrench_ns = max(self._last_wrench_ns or seen_ns, seen_ns)
         if self.state not in (names.RUNNING, names.STOPPING):
             return
-        stamp_ns, problem = wire_io.wrench_from_cdr(data, self._wrench)
         if problem or not np.isfinite(self._wrench).all():
             stamp = "none" if stamp_ns is None else f"t = {stamp_ns / NS:.6f} s"
             self._fault(
