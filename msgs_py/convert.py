@@ -215,9 +215,14 @@ def joint_trajectory_from_msg(
             )
         motion[row, 0] = values[0]
         motion[row, 1] = values[1]
+    check_motion_finite(motion)
+    return motion
+
+
+def check_motion_finite(motion: NDArray[np.float64]) -> None:
+    """:class:`DataError` naming the values unless every value of ``motion`` is finite."""
     if not np.isfinite(motion).all():
         raise DataError(f"JointTrajectory point has non-finite values: {motion.tolist()}")
-    return motion
 
 
 def joint_state_to_msg(

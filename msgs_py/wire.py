@@ -107,7 +107,6 @@ class _Codec:
         self._constants = operator.itemgetter(*constants)
         self._expected = tuple(template[i] for i in constants)
         self._values = operator.itemgetter(*variables[2:])
-        self.n_values = len(variables) - 2
 
     def pack(self, stamp_ns: int, values: tuple[float, ...]) -> bytes:
         if not 0 <= stamp_ns <= _INT32_MAX * NS_PER_S + NS_PER_S - 1:
@@ -121,8 +120,9 @@ class _Codec:
             fields[index] = float(value)
         return self._struct.pack(*fields)
 
-    def unpack(self, data: bytes) -> tuple[int, tuple[float, ...]] | None:
-        """(stamp_ns, values), or ``None`` unless ``data`` has exactly this layout."""
+    def unpack_into(self, data: bytes, out: NDArray[np.float64]) -> int | None:
+        """Fill ``out`` (flat order) with the values and return the stamp in ns; ``None`` (and
+        ``out`` untouched) unless ``data`` has exactly this layout."""
         if not self.size <= len(data) <= self.size + _TRAILING_PAD_MAX:
             return None
         fields = self._struct.unpack_from(data)
@@ -131,7 +131,8 @@ class _Codec:
         sec, nanosec = fields[self._variables[0]], fields[self._variables[1]]
         if not 0 <= nanosec < NS_PER_S:
             return None  # the general path reports it
-        return sec * NS_PER_S + nanosec, self._values(fields)
+        out.flat[:] = self._values(fields)
+        return sec * NS_PER_S + nanosec
 
 
 def _motion_layout() -> _Codec:
@@ -186,12 +187,7 @@ class MotionCodec:
         Values are not judged here: non-finite ones are the reader's to refuse (as
         :func:`msgs_py.convert.joint_trajectory_from_msg` does).
         """
-        found = self._codec.unpack(data)
-        if found is None:
-            return None
-        stamp_ns, values = found
-        out.flat[:] = values
-        return stamp_ns
+        return self._codec.unpack_into(data, out)
 
 
 class WrenchCodec:
@@ -212,17 +208,13 @@ class WrenchCodec:
 
         Non-finite values are passed on, as :func:`msgs_py.convert.wrench_from_msg` does.
         """
-        found = self._codec.unpack(data)
-        if found is None:
-            return None
-        stamp_ns, values = found
-        out[:] = values
-        return stamp_ns
+        return self._codec.unpack_into(data, out)
 
 
 class JointStateCodec:
-    """Measured heave/pitch position and velocity -> ``JointState`` (encode only: a reader
-    matches joints by name, in any order, through :func:`msgs_py.convert.joint_state_from_msg`)."""
+    """Measured heave/pitch position and velocity <-> ``JointState``. ``decode`` reads only this
+    layout; a reader of other publishers matches joints by name, in any order, through
+    :func:`msgs_py.convert.joint_state_from_msg`."""
 
     def __init__(self) -> None:
         self._codec = _joint_state_layout()
@@ -241,12 +233,7 @@ class JointStateCodec:
     def decode(self, data: bytes, out: NDArray[np.float64]) -> int | None:
         """Fill ``out`` (2, 2) [position, velocity] and return the stamp; ``None`` if not this
         layout (names in another order, effort present, ...)."""
-        found = self._codec.unpack(data)
-        if found is None:
-            return None
-        stamp_ns, values = found
-        out.flat[:] = values
-        return stamp_ns
+        return self._codec.unpack_into(data, out)
 
 
 MOTION: Final = MotionCodec()

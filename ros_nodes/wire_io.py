@@ -10,6 +10,9 @@ or what was wrong with the message (``out`` then holds NaN where values were ref
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from numpy.typing import NDArray
@@ -23,20 +26,10 @@ from sim_core.errors import DataError
 def motion_from_cdr(data: bytes, out: NDArray[np.float64]) -> tuple[int | None, str]:
     """A one-point heave/pitch ``JointTrajectory`` into ``out`` (3, 2): (stamp_ns, problem)."""
     stamp_ns = wire.MOTION.decode(data, out)
-    if stamp_ns is not None:
-        if not np.isfinite(out).all():
-            problem = f"JointTrajectory point has non-finite values: {out.tolist()}"
-            out[:] = np.nan
-            return stamp_ns, problem
-        return stamp_ns, ""
-    msg = deserialize_message(data, JointTrajectory)
+    if stamp_ns is None:
+        return _general(data, JointTrajectory, convert.joint_trajectory_from_msg, out)
     try:
-        stamp_ns = convert.header_stamp_ns(msg)
-    except DataError as exc:
-        out[:] = np.nan
-        return None, str(exc)
-    try:
-        convert.joint_trajectory_from_msg(msg, out=out)
+        convert.check_motion_finite(out)
     except DataError as exc:
         out[:] = np.nan
         return stamp_ns, str(exc)
@@ -47,16 +40,20 @@ def wrench_from_cdr(data: bytes, out: NDArray[np.float64]) -> tuple[int | None, 
     """A balance ``WrenchStamped`` into ``out`` (6,): (stamp_ns, problem). Non-finite values are
     passed on (the model reports them), a wrong frame is a problem."""
     stamp_ns = wire.WRENCH.decode(data, out)
-    if stamp_ns is not None:
-        return stamp_ns, ""
-    msg = deserialize_message(data, WrenchStamped)
+    if stamp_ns is None:
+        return _general(data, WrenchStamped, convert.wrench_from_msg, out)
+    return stamp_ns, ""
+
+
+def _general(
+    data: bytes, msg_type: Any, read: Callable[..., Any], out: NDArray[np.float64]
+) -> tuple[int | None, str]:
+    """rclpy's deserialization and the :mod:`msgs_py.convert` reader ``read(msg, out=out)``."""
+    msg = deserialize_message(data, msg_type)
+    stamp_ns: int | None = None
     try:
         stamp_ns = convert.header_stamp_ns(msg)
-    except DataError as exc:
-        out[:] = np.nan
-        return None, str(exc)
-    try:
-        convert.wrench_from_msg(msg, out=out)
+        read(msg, out=out)
     except DataError as exc:
         out[:] = np.nan
         return stamp_ns, str(exc)
