@@ -142,12 +142,17 @@ def qos_for(topic: str, clock_mode: str = "lockstep") -> QosSpec:
 
 
 def recorder_qos(topic: str, clock_mode: str = "lockstep") -> QosSpec:
-    """The profile the recorder subscribes with: the topic's, with a :data:`RECORDER_DEPTH` history.
+    """The profile the recorder subscribes to a project topic with (:func:`deepened`)."""
+    return deepened(qos_for(topic, clock_mode))
+
+
+def deepened(spec: QosSpec) -> QosSpec:
+    """``spec`` with a history of at least :data:`RECORDER_DEPTH`: the recorder's profile for a
+    topic offered with ``spec``.
 
     Reliability and durability are the publisher's, so the subscription matches and, for latched
     topics, receives the last sample.
     """
-    spec = qos_for(topic, clock_mode)
     return QosSpec(
         spec.reliability, spec.durability, max(spec.depth, RECORDER_DEPTH), spec.lifespan_ns
     )

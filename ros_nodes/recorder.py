@@ -2,7 +2,7 @@
 
 One raw subscription per topic (the project topics of :mod:`msgs_py.topics`, including
 ``/rosout``, ``/diagnostics`` and ``/clock``, plus :data:`ros_nodes.names.EXTRA_TOPICS`), each with
-the topic's QoS and a deep history (:func:`msgs_py.qos.recorder_qos`). The CDR bytes go unchanged
+the topic's QoS and a deep history (:func:`msgs_py.qos.deepened`). The CDR bytes go unchanged
 to :meth:`msgs_py.bag.BagWriter.write_serialized`: log time is the receive time on the node's
 clock (sim time in lockstep), publish time the sender's source timestamp. The run config text and
 the software version are stored in the bag. The bag is finalised (summary, index,
@@ -65,17 +65,11 @@ class Recorder(Node):
         self._control_subscriptions: dict[str, Any] = {}
         for topic, (type_name, offered) in sorted(run_topics(clock_mode).items()):
             self._writer.add_topic(topic, type_name, offered)
-            depth_spec = qos.QosSpec(
-                offered.reliability,
-                offered.durability,
-                max(offered.depth, qos.RECORDER_DEPTH),
-                offered.lifespan_ns,
-            )
             subscription = self.create_subscription(
                 message_class(type_name),
                 topic,
                 lambda data, info, topic=topic: self._on_message(topic, data, info),
-                qos.to_rclpy(depth_spec),
+                qos.to_rclpy(qos.deepened(offered)),
                 raw=True,
             )
             if topic in qos.CONTROL_TOPICS:

@@ -223,7 +223,7 @@ def summarize(
             },
         )
         # the J-metrics judge the test, not the stop: up to the supervisor leaving `running`
-        stop_ns = _stop_log_ns(series, clock)
+        stop_ns = _stop_ns(series, clock)
         window = np.asarray(common, dtype=np.int64) < (stop_ns if stop_ns is not None else 2**62)
         if window.sum() >= 2:
             judged = {name: values[window] for name, values in signals.items()}
@@ -237,7 +237,7 @@ def summarize(
     return summary, signals
 
 
-def _stop_log_ns(series: dict[str, Any], clock: str) -> int | None:
+def _stop_ns(series: dict[str, Any], clock: str) -> int | None:
     """Time at which the supervisor left ``running`` (stopping, fault, done), if it did.
 
     Realtime: the state message's publish (source) time, on the stamps' clock, since the recorder

@@ -290,8 +290,8 @@ def test_kill_model_mid_run(tmp_path: Path) -> None:
         rig.wait_state((names.FAULT,), 20.0)
         reason = _reason(rig)
         # Either watchdog may see it first: the targets stop at once, and the killed model's
-        # reliable readers (alive in DDS until their lease ends) slow the platform's and the
-        # load source's publishers, so the wrench may go stale as well.
+        # readers stay matched in DDS until their lease ends, which can hold up the load
+        # source's delivery too, so the wrench may go stale as well.
         assert (
             names.SETPOINT in reason and "target stale" in reason and topics.MODEL_TARGET in reason
         ) or "balance wrench stale" in reason, reason

@@ -216,12 +216,15 @@ def test_nodes_exit_cleanly_and_finalise_the_bag(tmp_path: Path, sig: int) -> No
     assert is_finished(bag), nodes.log(names.RECORDER)
 
 
+def _start_quiet_run(tmp_path: Path, bag: Path) -> subprocess.Popen[str]:
+    """A 60 s realtime feedback run of the quiet config through the CLI, recording to ``bag``."""
+    quiet = str(_quiet_config(tmp_path))
+    return start_cli(["run", "feedback", "--duration", "60", "--config", quiet, "--out", str(bag)])
+
+
 def test_launcher_ctrl_c_shuts_down_cleanly(tmp_path: Path) -> None:
     bag = tmp_path / "bag"
-    quiet = str(_quiet_config(tmp_path))
-    process = start_cli(
-        ["run", "feedback", "--duration", "60", "--config", quiet, "--out", str(bag)]
-    )
+    process = _start_quiet_run(tmp_path, bag)
     try:
         wait_line(process, "running (", 120.0)
         process.send_signal(signal.SIGINT)
@@ -236,10 +239,7 @@ def test_launcher_ctrl_c_shuts_down_cleanly(tmp_path: Path) -> None:
 
 def test_launcher_reports_a_node_that_dies_and_the_supervisor_faults(tmp_path: Path) -> None:
     bag = tmp_path / "bag"
-    quiet = str(_quiet_config(tmp_path))
-    process = start_cli(
-        ["run", "feedback", "--duration", "60", "--config", quiet, "--out", str(bag)]
-    )
+    process = _start_quiet_run(tmp_path, bag)
     try:
         wait_line(process, "running (", 120.0)
         found = subprocess.run(
