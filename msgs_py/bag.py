@@ -35,11 +35,12 @@ import hashlib
 import io
 import os
 import struct
+import tempfile
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from time import monotonic_ns
-from typing import Any, Final, Literal, NamedTuple
+from typing import IO, Any, Final, Literal, NamedTuple
 
 import yaml
 from mcap.data_stream import RecordBuilder
@@ -107,25 +108,27 @@ class _Topic:
     sequence: int = 0
 
 
-class _CompactChunkIndexes(list[Any]):
-    """The MCAP writer's chunk-index list, kept as serialized records (~100 bytes per chunk).
+class _SpilledChunkIndexes(list[Any]):
+    """The MCAP writer's chunk-index list, spilled to an unlinked file as serialized records.
 
     ``mcap.writer.Writer`` (1.6.0, pinned) keeps one ``ChunkIndex`` object per chunk until
     ``finish()`` writes them into the summary section: about 1.3 KiB of Python objects per chunk,
-    so a long recording grew by MiBs per ten minutes (``benchmarks/soak.py``). This list serializes
-    each index as it is appended, into one ``bytearray``, and hands ``finish()`` a single record
-    group that writes the same bytes. The file is byte-for-byte what the plain writer produces.
+    so a long recording grew by MiBs per ten minutes (``benchmarks/soak.py``). This list
+    serializes each index as it is appended and writes it to an anonymous file (unlinked at
+    once, so a crash leaves nothing behind), which ``finish()`` reads back as one record group
+    of the same bytes. The recorder's memory stays flat however long it records, and the file is
+    byte-for-byte what the plain writer produces.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, directory: str | os.PathLike[str] | None = None) -> None:
         super().__init__()
-        self._records = bytearray()
+        self._spill = tempfile.TemporaryFile(dir=directory, prefix=".chunk-index-")
         self._count = 0
 
     def append(self, index: ChunkIndex) -> None:
         builder = RecordBuilder()
         index.write(builder)
-        self._records += builder.end()
+        self._spill.write(builder.end())
         self._count += 1
 
     def __len__(self) -> int:
@@ -134,21 +137,27 @@ class _CompactChunkIndexes(list[Any]):
     def __bool__(self) -> bool:
         return self._count > 0
 
-    def __iter__(self) -> Iterator[_SerializedRecords]:
+    def __iter__(self) -> Iterator[_SpilledRecords]:
         if self._count:
-            yield _SerializedRecords(self._records)
+            yield _SpilledRecords(self._spill)
+
+    def close(self) -> None:
+        self._spill.close()
 
 
-class _SerializedRecords:
-    """Records already serialized: ``write`` copies them into the builder."""
+class _SpilledRecords:
+    """Records already serialized in ``spill``: ``write`` copies them into the builder."""
 
-    __slots__ = ("data",)
+    __slots__ = ("spill",)
 
-    def __init__(self, data: bytearray) -> None:
-        self.data = data
+    def __init__(self, spill: IO[bytes]) -> None:
+        self.spill = spill
 
     def write(self, builder: RecordBuilder) -> None:
-        builder.write(self.data)
+        self.spill.flush()
+        self.spill.seek(0)
+        while block := self.spill.read(1 << 20):
+            builder.write(block)
 
 
 class BagWriter:
@@ -209,7 +218,8 @@ class BagWriter:
             chunk_size=chunk_size_bytes,
             compression=_COMPRESSION[compression],
         )
-        self._mcap._Writer__chunk_indices = _CompactChunkIndexes()  # type: ignore[attr-defined]
+        self._chunk_indexes = _SpilledChunkIndexes(self.path)
+        self._mcap._Writer__chunk_indices = self._chunk_indexes  # type: ignore[attr-defined]
         self._mcap.start(profile=PROFILE, library=f"hybrid-tunnel/{version}")
         self._mcap.add_metadata(RUN_METADATA_NAME, dict(self._custom_data))
         if config_text:
@@ -337,6 +347,7 @@ class BagWriter:
             },
         )
         self._mcap.finish()
+        self._chunk_indexes.close()
         self._file.close()
         self._closed = True
         self.durable_message_count = self.message_count

@@ -355,21 +355,21 @@ def test_truncated_file_yields_a_prefix_of_the_messages(
     assert previous == len(full), "cutting only the final magic byte must lose no message"
 
 
-def test_compact_chunk_index_writes_what_the_plain_mcap_writer_writes() -> None:
-    """The recorder's memory-lean chunk index (``msgs_py.bag._CompactChunkIndexes``) must leave
+def test_spilled_chunk_index_writes_what_the_plain_mcap_writer_writes(tmp_path: Path) -> None:
+    """The recorder's spilled chunk index (``msgs_py.bag._SpilledChunkIndexes``) must leave
     the file byte-for-byte as mcap's own writer makes it, every chunk indexed."""
     import io
 
     from mcap.reader import make_reader
     from mcap.writer import Writer
 
-    from msgs_py.bag import _CompactChunkIndexes
+    from msgs_py.bag import _SpilledChunkIndexes
 
     def write(compact: bool) -> bytes:
         stream = io.BytesIO()
         writer = Writer(stream, chunk_size=200)
         if compact:
-            writer._Writer__chunk_indices = _CompactChunkIndexes()  # type: ignore[attr-defined]
+            writer._Writer__chunk_indices = _SpilledChunkIndexes(tmp_path)  # type: ignore[attr-defined]
         writer.start(profile="ros2", library="test")
         schema = writer.register_schema("s", "ros2msg", b"")
         channels = [writer.register_channel(t, "cdr", schema) for t in ("/a", "/b")]
@@ -385,3 +385,37 @@ def test_compact_chunk_index_writes_what_the_plain_mcap_writer_writes() -> None:
     assert summary is not None and summary.statistics is not None
     assert len(summary.chunk_indexes) == summary.statistics.chunk_count > 100
     assert sum(1 for _ in reader.iter_messages()) == 3000
+
+
+def test_recorder_memory_does_not_grow_with_the_number_of_chunks(tmp_path: Path) -> None:
+    """A long recording must not accumulate per-chunk state in memory (issue #5's soak goal).
+
+    mcap's own writer keeps ~1.3 KiB of index objects per chunk; the bound here is 16 bytes per
+    chunk, counted by tracemalloc (Python allocations only, so not subject to RSS noise).
+    """
+    import tracemalloc
+
+    writer = bag.BagWriter(tmp_path / "long", chunk_size_bytes=256, flush_interval_ns=None)
+    payload = bytes(120)
+
+    def write(count: int) -> None:
+        for i in range(count):
+            writer.write_serialized(topics.PLATFORM_JOINT_STATES, 1_000_000 * i + 1, payload)
+
+    write(2_000)
+    tracemalloc.start()
+    try:
+        before = tracemalloc.take_snapshot()
+        write(8_000)
+        after = tracemalloc.take_snapshot()
+    finally:
+        tracemalloc.stop()
+    grown = sum(stat.size_diff for stat in after.compare_to(before, "filename"))
+    writer.close()
+    with open(writer.mcap_path, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None and summary.statistics is not None
+    chunks = summary.statistics.chunk_count * 8 // 10  # those written while traced
+    assert chunks > 2_000
+    assert grown < 16 * chunks, f"{grown} B grown over {chunks} chunks"
+    assert sum(1 for _ in bag.read_bag(tmp_path / "long")) == 10_000
