@@ -120,14 +120,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--config",
         type=Path,
-        default=None,
-        help="run config (e.g. benchmarks/quiet_run.yaml: no gust, ideal platform, for a machine "
-        "whose latency exceeds the loop's stability margin)",
+        default=Path(__file__).resolve().parent / "soak_run.yaml",
+        help="run config (default: benchmarks/soak_run.yaml, the default gust run with a 10 s "
+        "heave washout; benchmarks/quiet_run.yaml: no gust, ideal platform, for a machine whose "
+        "latency exceeds the loop's stability margin)",
     )
     args = parser.parse_args(argv)
     duration_s = args.minutes * 60.0
     out = args.out or Path(tempfile.mkdtemp(prefix="soak_")) / "bag"
-    print(f"soak: {args.minutes:g} min realtime feedback run at 1 kHz, bag {out}", flush=True)
+    print(
+        f"soak: {args.minutes:g} min realtime feedback run at 1 kHz, config {args.config}, "
+        f"bag {out}",
+        flush=True,
+    )
 
     def progress(sampler: bench_ros_loop.ProcessSampler) -> None:
         rss = sampler.rss_kib()
@@ -141,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         out,
         sample_period_s=args.sample_period,
         on_sample=progress,
-        extra_args=("--config", str(args.config)) if args.config else (),
+        extra_args=("--config", str(args.config)),
     )
     figures = bench_ros_loop.loop_figures(run)
     report: dict[str, Any] = {"minutes": args.minutes, "loop": figures}

@@ -121,13 +121,11 @@ def _write_reference(config_path: str, duration_s: float, out_path: str) -> None
     from sim_core.run_config import load_run_config, with_changes
 
     config = with_changes(load_run_config(config_path), loop={"duration_s": duration_s})
-    # Hook: the lead's ``freeflight_reference(config)`` if present, else simulate_freeflight.
-    make = getattr(simulation, "freeflight_reference", None) or simulation.simulate_freeflight
-    result = make(config)
+    result = simulation.freeflight_reference(config)
     np.savez(
         out_path,
         times_s=result.times_s,
-        heave_m=result.columns["heave_m"],
+        heave_m=simulation.platform_heave(result.columns),
         pitch_rad=result.columns["pitch_rad"],
         moment_x_nm=result.columns["moment_x_nm"],
     )

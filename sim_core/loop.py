@@ -48,6 +48,7 @@ from sim_core.statespace import (
     load_model,
     predictive_foh,
 )
+from sim_core.washout import HeaveWashout, heave_washout, wash_out_heave
 
 FloatArray = NDArray[np.float64]
 SUBSTRUCTURE_KIND = "numerical_substructure"
@@ -142,10 +143,15 @@ def substructure_model(config: RunConfig, parts: Parts | None = None) -> StateSp
     return numerical_substructure(parts)
 
 
-def target_model(substructure: StateSpace, period_s: float) -> StateSpace:
+def target_model(
+    substructure: StateSpace, period_s: float, washout: HeaveWashout | None = None
+) -> StateSpace:
     """The model node's per-tick map: the substructure's outputs one period ahead (the state the
     platform should reach at the end of the period it is about to move through), with the
-    measured inputs extrapolated linearly over that period (:func:`predictive_foh`)."""
+    measured inputs extrapolated linearly over that period (:func:`predictive_foh`); the heave
+    target washed out (:mod:`sim_core.washout`) if ``washout`` is given."""
+    if washout is not None:
+        substructure = wash_out_heave(substructure, washout)
     return predictive_foh(substructure, period_s)
 
 
@@ -169,7 +175,11 @@ class ModelKernel:
             self.model = substructure_model(config, parts)
             tail_offset = float(parts.tail.gust_offset_m)
         self._tail_offset_m = tail_offset
-        self._stepper = DiscreteStepper(target_model(self.model, config.loop.period_s))
+        # The washout's load correction is the test wing's (config), whatever the artifact.
+        washout = (
+            heave_washout(parts or build_parts(config)) if config.model.heave_washout_s else None
+        )
+        self._stepper = DiscreteStepper(target_model(self.model, config.loop.period_s, washout))
         self._gust = GustField(config.gust, config.flight.speed_m_s)
         self._u = np.zeros(len(SUBSTRUCTURE_INPUTS))
         self.target = np.zeros((3, 2))

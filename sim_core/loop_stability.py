@@ -34,6 +34,7 @@ from sim_core.loop import target_model
 from sim_core.platform import PlatformConfig, ServoAxisConfig, servo_discretization, servo_foh
 from sim_core.run_config import RunConfig
 from sim_core.statespace import StateSpace, discretize
+from sim_core.washout import heave_washout
 
 FloatArray = NDArray[np.float64]
 GROWTH_TOLERANCE = 1e-6
@@ -127,7 +128,11 @@ def closed_loop_matrix(
     """State matrix of the loop (wing, substructure, platform) with the gust set to zero."""
     dt = platform.period_s or parts.config.loop.period_s
     wing = discretize(platform_wing(parts), dt, method="foh")
-    sub = target_model(numerical_substructure(parts, inertia_compensation=inertia_compensation), dt)
+    sub = target_model(
+        numerical_substructure(parts, inertia_compensation=inertia_compensation),
+        dt,
+        heave_washout(parts),
+    )
     w_motion = wing.input_index(KINEMATICS)
     w_loads = wing.output_index(ROOT_LOADS)
     s_loads = sub.input_index(ROOT_LOADS)

@@ -11,6 +11,9 @@ from sim_core.errors import ConfigError
 from sim_core.run_config import RunConfig
 from sim_core.simulation import simulate_freeflight
 
+LONG_RUN_S = 20.0
+"""Feedback runs longer than this without a heave washout get a warning (:func:`drift_warning`)."""
+
 _BOUNDS = (
     ("max_abs", "stroke", "stroke_max"),
     ("max_abs_rate", "velocity", "max_velocity"),
@@ -41,3 +44,20 @@ def check_envelope(config: RunConfig, *, margin: float = 1.0) -> dict[str, dict[
                     f"{available:.4g}; expected a smaller gust or a larger platform envelope"
                 )
     return envelope
+
+
+def drift_warning(config: RunConfig, duration_s: float | None = None) -> str | None:
+    """A warning for a long feedback run without heave washout, or None.
+
+    The hybrid loop keeps the free flight's neutrally stable heave; emulation errors make it climb
+    (about 1 mm/s on the default platform after the default gust: the run reaches the stroke end
+    near 70 s). ``model.heave_washout_s`` bounds it (:mod:`sim_core.washout`).
+    """
+    duration = config.loop.duration_s if duration_s is None else duration_s
+    if duration <= LONG_RUN_S or config.model.heave_washout_s > 0:
+        return None
+    return (
+        f"warning: a {duration:g} s feedback run without heave washout: the heave is neutrally "
+        "stable and drifts towards the stroke end; set model.heave_washout_s (10 s suggested, "
+        "docs/safety.md)"
+    )

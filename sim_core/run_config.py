@@ -83,10 +83,21 @@ class BalanceConfig(Validated):
 
 @dataclass(frozen=True)
 class ModelOptions(Validated):
+    """How the model node turns measured loads into the platform's target."""
+
     inertia_compensation: bool = param(
         True,
         description="subtract the wing's rigid-body inertia from the measured wrench using the "
         "measured platform acceleration and carry that mass in the numerical substructure",
+    )
+    heave_washout_s: float = param(
+        0.0,
+        description="time constant of a first-order high-pass (washout) on the heave target; "
+        "0: none. Runs longer than a few seconds need one: at constant airspeed the flight-path "
+        "angle is neutrally stable, so after a gust the free-flight heave climbs without end "
+        "(sim_core.washout)",
+        unit="s",
+        ge=0,
     )
 
 

@@ -7,7 +7,7 @@ are plain arrays plus a JSON-ready summary; writing files is the caller's busine
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,9 +34,13 @@ from sim_core.platform import Platform
 from sim_core.run_config import RunConfig
 from sim_core.setpoints import SetpointConfig, SetpointGenerator
 from sim_core.statespace import discretize, simulate_lifted
+from sim_core.washout import wash_out
 
 FloatArray = NDArray[np.float64]
 Progress = Callable[[int, int], None]
+
+PLATFORM_HEAVE = "platform_heave_m"
+"""Free-flight column: the washed-out heave (``model.heave_washout_s`` > 0)."""
 
 
 @dataclass
@@ -102,17 +106,25 @@ def simulate_freeflight(config: RunConfig, parts: Parts | None = None) -> RunRes
     columns = {"gust_wing_m_s": w_wing, "gust_tail_m_s": w_tail}
     columns.update({name: out[:, i] for i, name in enumerate(model.output_names)})
     dt = config.loop.period_s
+    tau = config.model.heave_washout_s
+    if tau > 0:  # what the platform is asked to do: the washed-out heave
+        columns[PLATFORM_HEAVE] = wash_out(columns["heave_m"], tau, dt)
     summary = {
         "peak_heave_m": float(np.max(np.abs(columns["heave_m"]))),
         "peak_pitch_rad": float(np.max(np.abs(columns["pitch_rad"]))),
         "peak_root_bending_moment_nm": float(np.max(np.abs(columns["moment_x_nm"]))),
         "peak_tip_deflection_m": float(np.max(np.abs(columns["tip_uz_m"]))),
         "platform_envelope": {
-            "heave_m": _envelope(columns["heave_m"], dt),
+            "heave_m": _envelope(platform_heave(columns), dt),
             "pitch_rad": _envelope(columns["pitch_rad"], dt),
         },
     }
     return RunResult("freeflight", times, columns, summary)
+
+
+def platform_heave(freeflight: Mapping[str, FloatArray]) -> FloatArray:
+    """The platform heave a free-flight run asks for: its heave, washed out if configured."""
+    return freeflight.get(PLATFORM_HEAVE, freeflight["heave_m"])
 
 
 def freeflight_reference(config: RunConfig) -> RunResult:
@@ -237,7 +249,8 @@ def hybrid_summary(
                 "J3_normalized_peak_error": indices.normalized_peak_error,
             }
     for name in ("heave_m", "pitch_rad", "moment_x_nm"):
-        hybrid, ref = rec[name], reference.columns[name]
+        hybrid = rec[name]
+        ref = platform_heave(reference.columns) if name == "heave_m" else reference.columns[name]
         moved = np.max(np.abs(ref)) > 0
         summary[f"vs_freeflight_{name}"] = {  # normalised errors need a reference that moved
             "rms_error": metrics.rms_error(hybrid, ref),

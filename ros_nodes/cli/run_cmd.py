@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 
@@ -43,11 +44,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def handle(args: argparse.Namespace) -> int:
     from ros_nodes.launcher import RunOptions, launch
-    from sim_core.preflight import check_envelope
+    from sim_core.preflight import check_envelope, drift_warning
     from sim_core.run_config import load_run_config
 
     if args.mode == "feedback":  # refuse before anything moves: the gust must fit the platform
-        check_envelope(load_run_config(args.config))
+        config = load_run_config(args.config)
+        check_envelope(config)
+        warning = drift_warning(config, args.duration)
+        if warning:
+            print(warning, file=sys.stderr, flush=True)
 
     options = RunOptions(
         mode=args.mode,

@@ -51,6 +51,7 @@ balance:
 
 model:
   inertia_compensation: true
+  heave_washout_s: 0.0  # none: exact free-flight heave; runs over ~20 s need one (10 s)
 
 loop:
   period_s: 0.001

@@ -1,0 +1,148 @@
+"""Heave washout (sim_core.washout): the filter against closed forms, the load correction against
+a free mass with plunge damping, and the long gust run it exists for."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from sim_core.assembly import (
+    ACCELERATIONS,
+    GUST_TAIL,
+    GUST_WING,
+    MEASURED_ACC,
+    MOTION,
+    RATES,
+    ROOT_LOADS,
+)
+from sim_core.errors import ConfigError
+from sim_core.loop_stability import stability_vs_delay
+from sim_core.run_config import load_run_config, with_changes
+from sim_core.simulation import PLATFORM_HEAVE, simulate_freeflight, simulate_hybrid
+from sim_core.statespace import StateSpace, connect
+from sim_core.washout import HeaveWashout, wash_out, wash_out_heave
+
+TAU = 2.0
+MASS = 1.5  # kg, toy substructure
+DAMPING = 3.0  # N s/m, toy wing's plunge damping (F_z = -c zdot)
+INPUTS = (*ROOT_LOADS, *MEASURED_ACC, GUST_WING, GUST_TAIL)
+OUTPUTS = (*MOTION, *RATES, *ACCELERATIONS)
+
+
+def test_step_decays_as_the_continuous_high_pass() -> None:
+    dt = 1e-3
+    t = np.arange(5000) * dt
+    washed = wash_out(np.ones_like(t), TAU, dt)
+    np.testing.assert_allclose(washed, np.exp(-t / TAU), rtol=1e-12)
+
+
+def test_steady_climb_holds_the_platform_at_speed_times_tau() -> None:
+    dt, speed = 1e-3, 1.5e-3  # m/s: the hybrid run's drift rate without washout
+    t = np.arange(round(10 * TAU / dt)) * dt
+    washed = wash_out(speed * t, TAU, dt)
+    # Continuous: z_w = v tau (1 - exp(-t/tau)); the held offset lags by at most one period.
+    np.testing.assert_allclose(washed, speed * TAU * (1 - np.exp(-t / TAU)), atol=speed * dt)
+
+
+def test_bad_time_constant_is_refused() -> None:
+    with pytest.raises(ConfigError, match="heave_washout_s"):
+        HeaveWashout(-1.0, np.zeros((2, 3)))
+    with pytest.raises(ConfigError, match="tau"):
+        wash_out(np.zeros(3), 0.0, 1e-3)
+
+
+def _free_mass() -> StateSpace:
+    """m zddot = F_z: the smallest substructure with the real one's signal names."""
+    a = np.array([[0.0, 1.0], [0.0, 0.0]])
+    b = np.zeros((2, 6))
+    b[1, 0] = 1.0 / MASS
+    c = np.zeros((6, 2))
+    c[0, 0] = c[2, 1] = 1.0
+    d = np.zeros((6, 6))
+    d[4, 0] = 1.0 / MASS
+    return StateSpace(a, b, c, d, INPUTS, OUTPUTS, ("z", "zdot"))
+
+
+def _damper() -> StateSpace:
+    """The toy wing: F_z = -c zdot of the platform, no states."""
+    d = np.zeros((2, 1))
+    d[0, 0] = -DAMPING
+    return StateSpace(
+        np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((2, 0)), d, ("v",), ("f", "m"), ()
+    )
+
+
+def _closed_loop(gain: np.ndarray) -> StateSpace:
+    washed = wash_out_heave(_free_mass(), HeaveWashout(TAU, gain))
+    return connect(
+        [washed, _damper()],
+        [("0.force_z_n", "1.f"), ("0.moment_y_nm", "1.m"), ("1.v", "0.heave_rate_m_s")],
+        [f"0.{GUST_WING}"],
+        ["0.heave_m", "0.heave_rate_m_s"],
+    )
+
+
+def _response(model: StateSpace, v0: float, times: np.ndarray) -> np.ndarray:
+    x0 = np.zeros(model.n_states)
+    x0[1] = v0  # the mass's velocity
+    return np.array([model.c @ scipy.linalg.expm(model.a * t) @ x0 for t in times])
+
+
+def test_load_correction_gives_the_model_its_free_flight_motion() -> None:
+    """A mass with plunge damping pushed off at v0: free flight is z = v0 m/c (1 - e^(-ct/m)).
+    On the platform the damper feels the washed-out velocity; with the damper's static gain the
+    model must still move as in free flight, and the platform as its washout."""
+    v0, dt = 0.01, 1e-3
+    times = np.arange(0, 12.0, dt)
+    free = v0 * MASS / DAMPING * (1 - np.exp(-DAMPING * times / MASS))
+    expected = wash_out(free, TAU, dt)
+    gain = np.array([[0.0, -DAMPING, 0.0], [0.0, 0.0, 0.0]])
+    platform = _response(_closed_loop(gain), v0, times[::50])[:, 0]
+    # The discrete reference holds the offset over a period: allow that one-period lag.
+    np.testing.assert_allclose(platform, expected[::50], atol=v0 * dt)
+    uncorrected = _response(_closed_loop(np.zeros((2, 3))), v0, times[::50])[:, 0]
+    assert np.max(np.abs(uncorrected - expected[::50])) > 100 * v0 * dt
+
+
+@pytest.fixture(scope="module")
+def config():
+    return load_run_config()
+
+
+@pytest.mark.parametrize("tau", [1.0, 10.0])
+def test_washout_keeps_the_hybrid_loop_stable(config, tau) -> None:
+    report = stability_vs_delay(
+        with_changes(config, model={"heave_washout_s": tau}), max_extra_delay_steps=1
+    )
+    assert report["stable_as_configured"], report["spectral_radius"]
+
+
+def test_long_gust_run_stays_inside_the_stroke_with_washout(config) -> None:
+    """Without washout the default gust run climbs ~1 mm/s and faults at the stroke end near
+    70 s; with tau = 10 s it must end near the neutral, as the filter's steady state says."""
+    long = with_changes(config, model={"heave_washout_s": 10.0}, loop={"duration_s": 40.0})
+    result = simulate_hybrid(long)
+    assert result.summary["fault"] is None
+    heave = result.columns["heave_m"]
+    stroke = long.platform.heave_limits.stroke_max
+    assert np.max(np.abs(heave)) < 0.6 * stroke
+    # The steady climb's offset is v tau; at 1.5 mm/s and 10 s that is 15 mm.
+    assert abs(heave[-1]) < 0.015
+    reference = simulate_freeflight(long)
+    assert PLATFORM_HEAVE in reference.columns
+    assert math.isclose(
+        reference.summary["platform_envelope"]["heave_m"]["max_abs"],
+        float(np.max(np.abs(reference.columns[PLATFORM_HEAVE]))),
+    )
+
+
+def test_long_feedback_run_without_washout_is_warned_about(config) -> None:
+    from sim_core.preflight import LONG_RUN_S, drift_warning
+
+    assert drift_warning(config) is None  # the default 2 s run
+    warning = drift_warning(config, 10 * LONG_RUN_S)
+    assert warning is not None and "model.heave_washout_s" in warning
+    assert drift_warning(with_changes(config, model={"heave_washout_s": 10.0}), 600.0) is None
