@@ -49,8 +49,9 @@ def check_envelope(config: RunConfig, *, margin: float = 1.0) -> dict[str, dict[
 def drift_warning(config: RunConfig, duration_s: float | None = None) -> str | None:
     """A warning for a long feedback run without heave washout, or None.
 
-    The hybrid loop keeps the free flight's neutrally stable heave; emulation errors make it climb
-    (about 1 mm/s on the default platform after the default gust: the run reaches the stroke end
+    The hybrid loop keeps the free flight's neutrally stable heave, and the platform's measurement
+    noise fed back to the model makes it wander (offline, the default platform's run reaches the
+    stroke end
     near 70 s). ``model.heave_washout_s`` bounds it (:mod:`sim_core.washout`).
     """
     duration = config.loop.duration_s if duration_s is None else duration_s

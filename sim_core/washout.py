@@ -1,17 +1,20 @@
 r"""Heave washout: a first-order high-pass between the free-flight heave and the platform.
 
-At constant airspeed the free-flying aircraft has a neutrally stable flight-path angle: after a
-gust it settles at a small climb or descent angle :math:`\gamma` and its heave grows as
-:math:`V\gamma t` without end (and a random walk under noise). Over seconds that is inside the
-platform's stroke; over minutes it is not. As motion simulators do with their washout filters, the
-heave target is passed through
+At constant airspeed the free-flying aircraft's heave is neutrally stable: nothing pulls it
+back, so whatever disturbs the flight-path angle leaves a climb or descent. Free flight after the
+default gust settles at a new height (37 mm); in the hybrid loop the platform's measurement noise
+(fed back to the model with the measured state) drives the neutral heave as a random walk, which
+on the default platform reaches the stroke end near 70 s (offline; with a noise-free or ideal
+platform the heave holds its height). Over seconds that is inside the stroke; over
+minutes it is not. As motion simulators do with their washout filters, the heave target is
+passed through
 
 .. math:: z_w = \frac{s}{s + \omega} z, \qquad \omega = 1/\tau ,
 
 written with the low-passed offset :math:`e` (:math:`\dot e = \omega (z - e)`) as
 :math:`z_w = z - e`, :math:`\dot z_w = \dot z - \omega z_w`,
 :math:`\ddot z_w = \ddot z - \omega \dot z_w`. A steady climb :math:`\dot z = V\gamma` then holds
-the platform at :math:`z_w = V\gamma\tau`.
+the platform at :math:`z_w = V\gamma\tau`, a settled height change at zero.
 
 The loop must not see the difference as aerodynamics: the wing on the platform plunges at
 :math:`\dot z_w`, not at the free-flight :math:`\dot z`, and fed back as measured, the missing

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from sim_core import loop_stability
 from sim_core.assembly import (
     ACCELERATIONS,
     GUST_TAIL,
@@ -113,23 +114,28 @@ def config():
 
 
 @pytest.mark.parametrize("tau", [1.0, 10.0])
-def test_washout_keeps_the_hybrid_loop_stable(config, tau) -> None:
-    report = stability_vs_delay(
-        with_changes(config, model={"heave_washout_s": tau}), max_extra_delay_steps=1
-    )
+def test_washout_keeps_the_hybrid_loop_stable(config, tau, monkeypatch) -> None:
+    washed = with_changes(config, model={"heave_washout_s": tau})
+    report = stability_vs_delay(washed, max_extra_delay_steps=1)
     assert report["stable_as_configured"], report["spectral_radius"]
+    # Without the load correction the wing's missing plunge damping destabilises the loop.
+    monkeypatch.setattr(
+        loop_stability, "heave_washout", lambda parts: HeaveWashout(tau, np.zeros((2, 3)))
+    )
+    report = stability_vs_delay(washed, max_extra_delay_steps=1)
+    assert not report["stable_as_configured"], report["spectral_radius"]
 
 
 def test_long_gust_run_stays_inside_the_stroke_with_washout(config) -> None:
-    """Without washout the default gust run climbs ~1 mm/s and faults at the stroke end near
-    70 s; with tau = 10 s it must end near the neutral, as the filter's steady state says."""
+    """Without washout the default gust run's heave wanders under the platform's measurement
+    noise and faults at the stroke end near 70 s; with tau = 10 s it must end near the neutral."""
     long = with_changes(config, model={"heave_washout_s": 10.0}, loop={"duration_s": 40.0})
     result = simulate_hybrid(long)
     assert result.summary["fault"] is None
     heave = result.columns["heave_m"]
     stroke = long.platform.heave_limits.stroke_max
     assert np.max(np.abs(heave)) < 0.6 * stroke
-    # The steady climb's offset is v tau; at 1.5 mm/s and 10 s that is 15 mm.
+    # A drift v holds the platform at v tau: 15 mm for 1.5 mm/s, the steepest seen without washout.
     assert abs(heave[-1]) < 0.015
     reference = simulate_freeflight(long)
     assert PLATFORM_HEAVE in reference.columns
