@@ -92,7 +92,8 @@ class ModelOptions(Validated):
     )
     heave_washout_s: float = param(
         0.0,
-        description="time constant of a first-order high-pass (washout) on the heave target; "
+        description="time constant 1/omega of a critically damped second-order high-pass "
+        "(washout) on the heave target; "
         "0: none. Runs longer than about 20 s need one (10 s suggested): the heave is neutrally "
         "stable at constant airspeed and the platform's measurement noise makes it wander "
         "(sim_core.washout)",

@@ -1,39 +1,44 @@
-r"""Heave washout: a first-order high-pass between the free-flight heave and the platform.
+r"""Heave washout: a second-order high-pass between the free-flight heave and the platform.
 
 At constant airspeed the free-flying aircraft's heave is neutrally stable: nothing pulls it
-back, so whatever disturbs the flight-path angle leaves a climb or descent. Free flight after the
-default gust settles at a new height (37 mm); in the hybrid loop the platform's measurement noise
-(fed back to the model with the measured state) drives the neutral heave as a random walk, which
-on the default platform reaches the stroke end near 70 s (offline; with a noise-free or ideal
-platform the heave holds its height). Over seconds that is inside the stroke; over
-minutes it is not. As motion simulators do with their washout filters, the heave target is
-passed through
+back. Free flight after the default gust settles at a new height (37 mm); in the hybrid loop the
+platform's measurement noise (fed back to the model with the measured state) makes the heave
+wander, which on the default platform reaches the stroke end near 70 s (offline; with a
+noise-free or ideal platform the heave holds its height; in realtime the excursions are larger).
+Over seconds that is inside the stroke; over minutes it is not. As the translational channels of
+motion simulators' classical washout do, the heave target is passed through a critically damped
+second-order high-pass
 
-.. math:: z_w = \frac{s}{s + \omega} z, \qquad \omega = 1/\tau ,
+.. math:: z_w = \frac{s^2}{(s + \omega)^2} z, \qquad \omega = 1/\tau ,
 
-written with the low-passed offset :math:`e` (:math:`\dot e = \omega (z - e)`) as
-:math:`z_w = z - e`, :math:`\dot z_w = \dot z - \omega z_w`,
-:math:`\ddot z_w = \ddot z - \omega \dot z_w`. A steady climb :math:`\dot z = V\gamma` then holds
-the platform at :math:`z_w = V\gamma\tau`, a settled height change at zero.
+written with the low-passed offset :math:`e = z - z_w`,
+:math:`\ddot e + 2\omega\dot e + \omega^2 e = 2\omega\dot z + \omega^2 z`, and
+:math:`(z_w, \dot z_w, \ddot z_w) = (z - e, \dot z - \dot e, \ddot z - \ddot e)`. A height
+change washes out as :math:`(1 - \omega t)e^{-\omega t}`; a steady climb :math:`v` (which a
+first-order washout would hold at :math:`v\tau`) peaks at :math:`v\tau/e` and returns to zero, so
+a slowly wandering climb rate stays bounded too.
 
 The loop must not see the difference as aerodynamics: the wing on the platform plunges at
 :math:`\dot z_w`, not at the free-flight :math:`\dot z`, and fed back as measured, the missing
-plunge damping makes the loop unstable (spectral radius 1.002-1.003 per period at tau = 1-5 s,
-:mod:`sim_core.loop_stability`). The washout's own kinematics :math:`(e, \dot e, \ddot e)` are
-slow against the wing's dynamics, so the wing's answer to them is its static gain
-:math:`G_0` (root loads per heave, heave rate and heave acceleration, :func:`wing_static_gain`),
-and the numerical substructure is given the loads of the free-flight motion,
+plunge damping makes the loop unstable (:mod:`sim_core.loop_stability`; a test shows it). The
+washout's own kinematics :math:`(e, \dot e, \ddot e)` are slow against the wing's dynamics, so the
+wing's answer to them is its static gain :math:`G_0` (root loads per heave, heave rate and heave
+acceleration, :func:`wing_static_gain`), and the numerical substructure is given the loads of the
+free-flight motion,
 
 .. math:: W = W_{measured} + G_0 (e, \dot e, \ddot e)^T, \qquad
           \ddot z_{measured} \leftarrow \ddot z_{measured} + \ddot e ,
 
-the second for the inertia compensation. All three are functions of the model's own states, so
-the loop keeps the free-flight dynamics and the platform only moves differently.
+the second for the inertia compensation. All are functions of the model's own states, so the loop
+keeps the free-flight dynamics and the platform only moves differently.
 
 What it costs: the wing plunges at :math:`\dot z_w` and its loads are corrected by a static gain;
-the error is the wing's dynamic response to :math:`\dot e = \omega z_w` beyond its static part, at
-frequencies below :math:`1/(2\pi\tau)`. The heave position itself does not enter the
-aerodynamics. Pitch is not washed out: it sets the angle of attack directly.
+the error is the wing's dynamic response to :math:`\dot e` beyond its static part, at frequencies
+below about :math:`1/(2\pi\tau)`. The heave position itself does not enter the aerodynamics.
+Pitch is not washed out: it sets the angle of attack directly.
+
+Offline signals are filtered by :func:`wash_out` (the offset's filter discretized with a
+zero-order hold of the heave, exact for a piecewise-constant one).
 """
 
 from __future__ import annotations
@@ -58,7 +63,7 @@ from sim_core.errors import ConfigError
 from sim_core.statespace import StateSpace
 
 FloatArray = NDArray[np.float64]
-STATE_NAME = "washout.heave_offset_m"
+STATE_NAMES = ("washout.heave_offset_m", "washout.heave_offset_rate_m_s")
 HEAVE_KINEMATICS = (MOTION[0], RATES[0], ACCELERATIONS[0])
 
 
@@ -97,7 +102,7 @@ def heave_washout(parts: Parts) -> HeaveWashout | None:
 
 def wash_out_heave(substructure: StateSpace, washout: HeaveWashout) -> StateSpace:
     """The continuous numerical substructure with its heave outputs washed out and its measured
-    inputs corrected to the free-flight motion (module docstring); one state is appended."""
+    inputs corrected to the free-flight motion (module docstring); two states are appended."""
     sub = substructure
     if sub.period_s is not None:
         raise ConfigError("wash_out_heave() works on the continuous substructure")
@@ -106,22 +111,22 @@ def wash_out_heave(substructure: StateSpace, washout: HeaveWashout) -> StateSpac
         raise ConfigError("washout: the substructure's heave and heave rate must be states")
     omega = 1.0 / washout.time_constant_s
     n = sub.n_states
-    # The offset's kinematics as rows over the augmented state (x, e).
-    e0 = np.zeros(n + 1)
-    e0[n] = 1.0
-    e1 = omega * (np.append(sub.c[iz], 0.0) - e0)
-    e2 = omega * np.append(sub.c[izd], 0.0) - omega * e1
+    # The offset's kinematics (e, e', e'') as rows over the augmented state (x, e, e').
+    e0, e1 = np.zeros(n + 2), np.zeros(n + 2)
+    e0[n], e1[n + 1] = 1.0, 1.0
+    heave, rate = np.append(sub.c[iz], [0.0, 0.0]), np.append(sub.c[izd], [0.0, 0.0])
+    e2 = 2 * omega * rate + omega**2 * heave - 2 * omega * e1 - omega**2 * e0
     kinematics = np.vstack([e0, e1, e2])
-    correction = np.zeros((sub.b.shape[1], n + 1))
+    correction = np.zeros((sub.b.shape[1], n + 2))
     correction[sub.input_index(ROOT_LOADS)] = washout.load_gain @ kinematics
     correction[sub.input_index(MEASURED_ACC[:1])[0]] = e2
-    a = np.zeros((n + 1, n + 1))
+    a = np.zeros((n + 2, n + 2))
     a[:n, :n] = sub.a
-    a[n, :n] = omega * sub.c[iz]
-    a[n, n] = -omega
-    b = np.vstack([sub.b, np.zeros((1, sub.b.shape[1]))])
+    a[n] = e1
+    a[n + 1] = e2
+    b = np.vstack([sub.b, np.zeros((2, sub.b.shape[1]))])
     a += b @ correction
-    c = np.hstack([sub.c, np.zeros((sub.c.shape[0], 1))]) + sub.d @ correction
+    c = np.hstack([sub.c, np.zeros((sub.c.shape[0], 2))]) + sub.d @ correction
     c[[iz, izd, izdd]] -= kinematics
     return StateSpace(
         a,
@@ -130,22 +135,20 @@ def wash_out_heave(substructure: StateSpace, washout: HeaveWashout) -> StateSpac
         sub.d.copy(),
         sub.input_names,
         sub.output_names,
-        (*sub.state_names, STATE_NAME),
+        (*sub.state_names, *STATE_NAMES),
         None,
         {**sub.metadata, "heave_washout_s": washout.time_constant_s},
     )
 
 
-def offset_gain(time_constant_s: float, period_s: float) -> float:
-    """The per-period gain alpha of the offset's update ``e += alpha (z - e)``."""
-    if not (time_constant_s > 0 and period_s > 0):
-        raise ConfigError(f"washout: tau = {time_constant_s!r} s, T = {period_s!r} s; need > 0")
-    return -math.expm1(-period_s / time_constant_s)
-
-
 def wash_out(position: FloatArray, time_constant_s: float, period_s: float) -> FloatArray:
     """The washed-out position of a sampled signal (the platform's heave for a free-flight one)."""
-    alpha = offset_gain(time_constant_s, period_s)
+    if not (time_constant_s > 0 and period_s > 0):
+        raise ConfigError(f"washout: tau = {time_constant_s!r} s, T = {period_s!r} s; need > 0")
+    omega = 1.0 / time_constant_s
+    num, den, _ = scipy.signal.cont2discrete(
+        ([2 * omega, omega**2], [1.0, 2 * omega, omega**2]), period_s, method="zoh"
+    )
     z = np.asarray(position, dtype=float)
-    offset = scipy.signal.lfilter([0.0, alpha], [1.0, alpha - 1.0], z)  # e_k from z_0..z_(k-1)
+    offset = scipy.signal.lfilter(np.ravel(num), den, z)  # rounding ~1e-10 of the input
     return np.asarray(z - offset, dtype=float)

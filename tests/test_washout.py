@@ -33,19 +33,22 @@ INPUTS = (*ROOT_LOADS, *MEASURED_ACC, GUST_WING, GUST_TAIL)
 OUTPUTS = (*MOTION, *RATES, *ACCELERATIONS)
 
 
-def test_step_decays_as_the_continuous_high_pass() -> None:
+def test_step_washes_out_as_the_continuous_high_pass() -> None:
+    """s^2/(s + w)^2 of a unit step: (1 - w t) exp(-w t); the ZOH filter is exact for a step."""
     dt = 1e-3
-    t = np.arange(5000) * dt
+    t = np.arange(20_000) * dt
     washed = wash_out(np.ones_like(t), TAU, dt)
-    np.testing.assert_allclose(washed, np.exp(-t / TAU), rtol=1e-12)
+    np.testing.assert_allclose(washed, (1 - t / TAU) * np.exp(-t / TAU), atol=1e-9)
 
 
-def test_steady_climb_holds_the_platform_at_speed_times_tau() -> None:
-    dt, speed = 1e-3, 1.5e-3  # m/s: the hybrid run's drift rate without washout
+def test_steady_climb_peaks_at_v_tau_over_e_and_returns() -> None:
+    """A ramp v t washes out to v t exp(-t/tau): peak v tau / e at t = tau, then back to zero."""
+    dt, speed = 1e-3, 1.5e-3
     t = np.arange(round(10 * TAU / dt)) * dt
     washed = wash_out(speed * t, TAU, dt)
-    # Continuous: z_w = v tau (1 - exp(-t/tau)); the held offset lags by at most one period.
-    np.testing.assert_allclose(washed, speed * TAU * (1 - np.exp(-t / TAU)), atol=speed * dt)
+    # The held input lags the ramp by half a period: allow that.
+    np.testing.assert_allclose(washed, speed * t * np.exp(-t / TAU), atol=speed * dt)
+    assert math.isclose(np.max(washed), speed * TAU / math.e, rel_tol=1e-3)
 
 
 def test_bad_time_constant_is_refused() -> None:
@@ -102,7 +105,7 @@ def test_load_correction_gives_the_model_its_free_flight_motion() -> None:
     expected = wash_out(free, TAU, dt)
     gain = np.array([[0.0, -DAMPING, 0.0], [0.0, 0.0, 0.0]])
     platform = _response(_closed_loop(gain), v0, times[::50])[:, 0]
-    # The discrete reference holds the offset over a period: allow that one-period lag.
+    # The discrete reference holds the heave over a period: allow that lag.
     np.testing.assert_allclose(platform, expected[::50], atol=v0 * dt)
     uncorrected = _response(_closed_loop(np.zeros((2, 3))), v0, times[::50])[:, 0]
     assert np.max(np.abs(uncorrected - expected[::50])) > 100 * v0 * dt
@@ -135,7 +138,7 @@ def test_long_gust_run_stays_inside_the_stroke_with_washout(config) -> None:
     heave = result.columns["heave_m"]
     stroke = long.platform.heave_limits.stroke_max
     assert np.max(np.abs(heave)) < 0.6 * stroke
-    # A drift v holds the platform at v tau: 15 mm for 1.5 mm/s, the steepest seen without washout.
+    # A steady drift v peaks at v tau / e and returns: 6 mm for 1.5 mm/s.
     assert abs(heave[-1]) < 0.015
     reference = simulate_freeflight(long)
     assert PLATFORM_HEAVE in reference.columns
