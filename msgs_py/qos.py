@@ -116,6 +116,7 @@ TOPIC_QOS: Final[dict[str, QosSpec]] = {
     topics.CLOCK_TOPIC: CLOCK,
     topics.ROSOUT: ROSOUT,
     topics.SUPERVISOR_STATE: LATCHED,
+    topics.SETPOINT_COMMAND: LATCHED,
 }
 """The QoS every publisher of a project topic offers (and every subscriber requests) in lockstep;
 in realtime the control topics are best effort (:func:`qos_for`)."""

@@ -97,12 +97,24 @@ DIAGNOSTICS: Final = "/diagnostics"
 CLOCK_TOPIC: Final = "/clock"
 ROSOUT: Final = "/rosout"
 SUPERVISOR_STATE: Final = "/supervisor/state"
+SETPOINT_COMMAND: Final = "/setpoint_publisher/command"
 
 # Services (std_srvs/srv/Trigger).
 SUPERVISOR_START: Final = "/supervisor/start"
 SUPERVISOR_STOP: Final = "/supervisor/stop"
 SUPERVISOR_ESTOP: Final = "/supervisor/estop"
-SERVICES: Final = (SUPERVISOR_START, SUPERVISOR_STOP, SUPERVISOR_ESTOP)
+SUPERVISOR_ARM: Final = "/supervisor/arm"
+"""Check the graph and that every node is configured; idle -> armed."""
+PROFILE_START: Final = "/profile_player/start"
+PROFILE_STOP: Final = "/profile_player/stop"
+SERVICES: Final = (
+    SUPERVISOR_ARM,
+    SUPERVISOR_START,
+    SUPERVISOR_STOP,
+    SUPERVISOR_ESTOP,
+    PROFILE_START,
+    PROFILE_STOP,
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -159,6 +171,13 @@ TOPICS: Final[dict[str, TopicSpec]] = {
             STRING,
             "",
             "run state machine state name, latched (transient local)",
+        ),
+        TopicSpec(
+            SETPOINT_COMMAND,
+            STRING,
+            "",
+            "the supervisor's mode command to the setpoint publisher, latched: track | brake | "
+            "return_to_neutral (sim_core.setpoints.COMMANDS)",
         ),
     )
 }

@@ -361,7 +361,7 @@ class Launch:
         self._clients = {
             service: self._node.create_client(Trigger, service)
             for service in (
-                names.SUPERVISOR_ARM,
+                topics.SUPERVISOR_ARM,
                 topics.SUPERVISOR_START,
                 topics.SUPERVISOR_STOP,
                 topics.SUPERVISOR_ESTOP,
@@ -461,7 +461,7 @@ class Launch:
             ) from None
         deadline = time.monotonic() + options.graph_timeout_s
         while True:  # arming waits for every node to report itself configured
-            ok, message = self.call(names.SUPERVISOR_ARM)
+            ok, message = self.call(topics.SUPERVISOR_ARM)
             if ok:
                 break
             if time.monotonic() > deadline:

@@ -1,16 +1,12 @@
-"""Node names and the few extra topics and services of the ROS runtime (not in :mod:`msgs_py`).
+"""Node names, their modules and the supervisor's state names: the ROS runtime's own vocabulary.
 
-The topics and services here are the runtime's own control plane: what the supervisor uses to
-command the setpoint publisher, the extra supervisor service ``arm`` and the profile player's
-start/stop. They are candidates to move to :mod:`msgs_py.topics`; until then every node takes them
-from here.
+Topics, services and their QoS (the supervisor's command topic and its ``arm`` service too) live in
+:mod:`msgs_py.topics` and :mod:`msgs_py.qos`.
 """
 
 from __future__ import annotations
 
 from typing import Final
-
-from msgs_py import qos
 
 # --- node names (one process each) ---------------------------------------------------------
 LOAD_SOURCE: Final = "load_source"
@@ -45,22 +41,6 @@ def required_nodes(mode: str, clock: str) -> tuple[str, ...]:
     nodes = (LOAD_SOURCE, source, SETPOINT, PLATFORM, SUPERVISOR, RECORDER)
     return (*nodes, LOCKSTEP) if clock == "lockstep" else nodes
 
-
-# --- extra topics and services -------------------------------------------------------------
-SETPOINT_COMMAND: Final = "/setpoint_publisher/command"
-"""std_msgs/String, latched: ``track`` | ``brake`` | ``return_to_neutral`` (from the supervisor)."""
-SETPOINT_COMMAND_QOS: Final = qos.LATCHED
-SETPOINT_COMMANDS: Final = ("track", "brake", "return_to_neutral")
-
-SUPERVISOR_ARM: Final = "/supervisor/arm"
-"""std_srvs/Trigger: check the graph and that every node is configured; idle -> armed."""
-PROFILE_START: Final = "/profile_player/start"
-PROFILE_STOP: Final = "/profile_player/stop"
-
-EXTRA_TOPICS: Final[dict[str, tuple[str, qos.QosSpec]]] = {
-    SETPOINT_COMMAND: ("std_msgs/msg/String", SETPOINT_COMMAND_QOS),
-}
-"""Runtime topics outside :data:`msgs_py.topics.TOPICS`: name -> (type, QoS); recorded too."""
 
 # --- supervisor states ---------------------------------------------------------------------
 IDLE: Final = "idle"

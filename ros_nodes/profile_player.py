@@ -55,8 +55,8 @@ class ProfilePlayer(Node):
         self.create_subscription(
             JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True
         )
-        self.create_service(Trigger, names.PROFILE_START, self._on_start)
-        self.create_service(Trigger, names.PROFILE_STOP, self._on_stop)
+        self.create_service(Trigger, topics.PROFILE_START, self._on_start)
+        self.create_service(Trigger, topics.PROFILE_STOP, self._on_stop)
         self.diagnostics = base.Diagnostics(self, names.PROFILE_PLAYER)
         self.diagnostics.update(
             convert.DiagnosticLevel.OK,

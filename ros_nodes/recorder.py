@@ -1,7 +1,7 @@
 """Recorder node: every topic of the run into a rosbag2-compatible MCAP bag.
 
 One raw subscription per topic (the project topics of :mod:`msgs_py.topics`, including
-``/rosout``, ``/diagnostics`` and ``/clock``, plus :data:`ros_nodes.names.EXTRA_TOPICS`), each with
+``/rosout``, ``/diagnostics``, ``/clock`` and the supervisor's setpoint command), each with
 the topic's QoS and a deep history (:func:`msgs_py.qos.deepened`). The CDR bytes go unchanged
 to :meth:`msgs_py.bag.BagWriter.write_serialized`: log time is the receive time on the node's
 clock (sim time in lockstep), publish time the sender's source timestamp. The run config text and
@@ -34,12 +34,10 @@ def message_class(type_name: str) -> Any:
 
 def run_topics(clock_mode: str = "lockstep") -> dict[str, tuple[str, qos.QosSpec]]:
     """Every topic of a run on that clock: name -> (type, QoS offered by its publishers)."""
-    found = {
+    return {
         name: (spec.type_name, qos.qos_for(name, clock_mode))
         for name, spec in topics.TOPICS.items()
     }
-    found.update(names.EXTRA_TOPICS)
-    return found
 
 
 class Recorder(Node):

@@ -3,7 +3,7 @@
 On each target (``/model/target`` or the profile player's, stamp ``t_k``) it runs
 :meth:`sim_core.setpoints.SetpointGenerator.update` and publishes the setpoint on
 ``/platform/setpoint`` stamped ``t_k``: one setpoint per target, always inside the envelope. The
-supervisor commands the mode on :data:`ros_nodes.names.SETPOINT_COMMAND` (latched
+supervisor commands the mode on :data:`ros_nodes.topics.SETPOINT_COMMAND` (latched
 std_msgs/String): ``track``, ``brake`` (jerk-limited stop, then hold) or ``return_to_neutral``.
 
 Envelope guard (latched until the next ``track`` command, i.e. the next run): a target the
@@ -38,6 +38,7 @@ from msgs_py import convert, qos, topics, wire
 from ros_nodes import base, names, params, wire_io
 from sim_core.errors import ConfigError
 from sim_core.setpoints import (
+    COMMANDS,
     Setpoint,
     SetpointConfig,
     SetpointGenerator,
@@ -111,9 +112,9 @@ class SetpointPublisher(Node):
         )
         self.create_subscription(
             String,
-            names.SETPOINT_COMMAND,
+            topics.SETPOINT_COMMAND,
             self._on_command,
-            qos.to_rclpy(names.SETPOINT_COMMAND_QOS),
+            qos.to_rclpy(qos.qos_for(topics.SETPOINT_COMMAND)),
         )
         if self.clock_mode == "realtime":
             period = min(0.02, self.target_timeout_s / 4)
@@ -160,10 +161,8 @@ class SetpointPublisher(Node):
 
     def _on_command(self, msg: String) -> None:
         command = msg.data
-        if command not in names.SETPOINT_COMMANDS:
-            self.get_logger().error(
-                f"unknown command {command!r}; expected one of {names.SETPOINT_COMMANDS}"
-            )
+        if command not in COMMANDS:
+            self.get_logger().error(f"unknown command {command!r}; expected one of {COMMANDS}")
             return
         self._set_mode(command)
         self.get_logger().info(f"command: {command}")

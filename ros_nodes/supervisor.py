@@ -153,7 +153,7 @@ class Supervisor(Node):
             String, topics.SUPERVISOR_STATE, qos.to_rclpy(qos.LATCHED)
         )
         self._command_pub = self.create_publisher(
-            String, names.SETPOINT_COMMAND, qos.to_rclpy(names.SETPOINT_COMMAND_QOS)
+            String, topics.SETPOINT_COMMAND, qos.to_rclpy(qos.qos_for(topics.SETPOINT_COMMAND))
         )
         self.create_subscription(
             convert.DiagnosticArray,
@@ -172,7 +172,7 @@ class Supervisor(Node):
             node: self.create_client(ChangeState, f"/{node}/change_state")
             for node in names.LIFECYCLE_NODES
         }
-        self.create_service(Trigger, names.SUPERVISOR_ARM, self._on_arm)
+        self.create_service(Trigger, topics.SUPERVISOR_ARM, self._on_arm)
         self.create_service(Trigger, topics.SUPERVISOR_START, self._on_start)
         self.create_service(Trigger, topics.SUPERVISOR_STOP, self._on_stop)
         self.create_service(Trigger, topics.SUPERVISOR_ESTOP, self._on_estop)

@@ -37,12 +37,11 @@ from sim_core.errors import DataError
 from sim_core.loop import KernelStatus, ModelKernel
 from sim_core.profile import Profile
 from sim_core.run_config import RunConfig
-from sim_core.setpoints import SetpointConfig, SetpointGenerator, SetpointStatus
+from sim_core.setpoints import COMMANDS, SetpointConfig, SetpointGenerator, SetpointStatus
 
 FloatArray = NDArray[np.float64]
 MOTION_SIGNALS: Final = (MOTION, RATES, ACCELERATIONS)
 """Signal names of a ``(3, 2)`` motion array: ``MOTION_SIGNALS[row][column]``."""
-COMMANDS: Final = ("track", "brake", "return_to_neutral")
 
 
 @dataclass(frozen=True)

@@ -106,6 +106,11 @@ class SetpointStatus(enum.IntEnum):
     """:meth:`SetpointGenerator.return_to_neutral` mode: stop, then jerk-limited move to 0."""
 
 
+COMMANDS = ("track", "brake", "return_to_neutral")
+"""The supervisor's commands to the setpoint publisher: ``track`` (follow the targets,
+:meth:`SetpointGenerator.resume`), ``brake`` and ``return_to_neutral`` (the methods so named)."""
+
+
 class SetpointMode(enum.Enum):
     """What the generator does with the targets."""
 

@@ -266,7 +266,7 @@ def drive(required: list[str], timeout_s: float = 60.0) -> dict[str, Any]:
     try:
         spin_until(lambda: not missing(), "the nodes of both hosts")
         while True:
-            ok, message = call(names.SUPERVISOR_ARM)
+            ok, message = call(topics.SUPERVISOR_ARM)
             if ok:
                 break
             end = time.monotonic() + 0.25

@@ -126,7 +126,7 @@ class Rig:
         answers: list[str] = []
 
         def armed() -> bool:
-            ok, message = self.nodes.call_trigger(names.SUPERVISOR_ARM)
+            ok, message = self.nodes.call_trigger(topics.SUPERVISOR_ARM)
             answers.append(message)
             return ok
 
@@ -381,7 +381,7 @@ def test_estop_mid_gust(tmp_path: Path) -> None:
 
 def _brake_command_time(bag: Path) -> int:
     for record in read_bag(bag):
-        if record.topic == names.SETPOINT_COMMAND and record.message.data == "brake":
+        if record.topic == topics.SETPOINT_COMMAND and record.message.data == "brake":
             return record.stamp_ns
     raise AssertionError("no brake command in the bag")
 

@@ -21,7 +21,7 @@ PUBLISHERS = {
     topics.PLATFORM_MEASURED: {names.PLATFORM},
     topics.CLOCK_TOPIC: {names.LOCKSTEP},
     topics.SUPERVISOR_STATE: {names.SUPERVISOR},
-    names.SETPOINT_COMMAND: {names.SUPERVISOR},
+    topics.SETPOINT_COMMAND: {names.SUPERVISOR},
 }
 
 
@@ -65,16 +65,8 @@ def test_node_names(graph: NodeSet) -> None:
 def test_topic_types_and_qos(graph: NodeSet, topic: str) -> None:
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
-    expected_type = (
-        names.EXTRA_TOPICS[topic][0]
-        if topic in names.EXTRA_TOPICS
-        else topics.TOPICS[topic].type_name
-    )
-    spec = (
-        names.EXTRA_TOPICS[topic][1]
-        if topic in names.EXTRA_TOPICS
-        else qos.qos_for(topic, "realtime")  # the graph runs on the realtime clock
-    )
+    expected_type = topics.TOPICS[topic].type_name
+    spec = qos.qos_for(topic, "realtime")  # the graph runs on the realtime clock
     infos = _wait_topic(graph, topic, PUBLISHERS[topic])
     for info in infos:
         if info.node_name not in PUBLISHERS[topic]:
@@ -99,7 +91,7 @@ def test_diagnostics_from_every_node(graph: NodeSet) -> None:
 
 def test_recorder_subscribes_every_topic(graph: NodeSet) -> None:
     node = graph.observer()
-    wanted = set(topics.TOPICS) | set(names.EXTRA_TOPICS)
+    wanted = set(topics.TOPICS)
 
     def ready() -> bool:
         return all(
@@ -112,14 +104,7 @@ def test_recorder_subscribes_every_topic(graph: NodeSet) -> None:
 
 def test_services(graph: NodeSet) -> None:
     node = graph.observer()
-    wanted = {
-        topics.SUPERVISOR_START,
-        topics.SUPERVISOR_STOP,
-        topics.SUPERVISOR_ESTOP,
-        names.SUPERVISOR_ARM,
-        names.PROFILE_START,
-        names.PROFILE_STOP,
-    }
+    wanted = set(topics.SERVICES)
 
     def ready() -> bool:
         services = dict(node.get_service_names_and_types())

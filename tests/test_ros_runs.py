@@ -74,7 +74,7 @@ def test_services_and_refusals(tmp_path: Path) -> None:
         answers: list[tuple[bool, str]] = []
 
         def armed() -> bool:
-            answers.append(nodes.call_trigger(names.SUPERVISOR_ARM))
+            answers.append(nodes.call_trigger(topics.SUPERVISOR_ARM))
             return answers[-1][0]
 
         nodes.wait_for(armed, 30.0, "arming (every node configured)")

@@ -144,7 +144,7 @@ def test_garbage_targets_never_leave_the_envelope(tmp_path: Path) -> None:
         )
         targets = node.create_publisher(JointTrajectory, topics.MODEL_TARGET, control)
         commands = node.create_publisher(
-            String, names.SETPOINT_COMMAND, qos.to_rclpy(names.SETPOINT_COMMAND_QOS)
+            String, topics.SETPOINT_COMMAND, qos.to_rclpy(qos.qos_for(topics.SETPOINT_COMMAND))
         )
         nodes.wait_for(
             lambda: targets.get_subscription_count() > 0 and "mode" in status, 30.0, "the node"
