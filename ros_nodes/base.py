@@ -316,4 +316,9 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
                 close()
             node.destroy_node()
         rclpy.try_shutdown()
+        # Free the frozen start-up objects while the interpreter is whole: left to its shutdown,
+        # nanobind (ruckig) reports the setpoint generator's objects as leaked instances.
+        node = executor = None
+        gc.unfreeze()
+        gc.collect()
     return exit_code

@@ -94,6 +94,8 @@ def test_services_and_refusals(tmp_path: Path) -> None:
         nodes.close()
     for name, process in nodes.processes.items():
         assert process.returncode == 0, f"{name} exited {process.returncode}: {nodes.log(name)}"
+        # A clean exit frees everything: nanobind (ruckig) reports objects alive at shutdown.
+        assert "leaked" not in nodes.log(name), nodes.log(name)[-800:]
 
 
 def _quiet_config(tmp_path: Path) -> Path:
