@@ -10,6 +10,7 @@ with the stamp of the input they answer, so a step's messages all carry ``t_k``.
 from __future__ import annotations
 
 import dataclasses
+import faulthandler
 import gc
 import os
 import sys
@@ -24,7 +25,7 @@ from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.node import Node
 
 from msgs_py import convert, qos, topics
-from ros_nodes import params
+from ros_nodes import names, params
 from ros_nodes.executor import LeanExecutor
 from sim_core.errors import ConfigError, HybridTunnelError
 from sim_core.run_config import RunConfig, load_run_config
@@ -264,6 +265,9 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     ``close()`` (e.g. the recorder finalising its bag), called before the node is destroyed. A
     project error while building the node prints one line and exits with its exit code.
     """
+    # SIGUSR1 writes every thread's stack to stderr (the node's log): the launcher sends it to a
+    # node that has not exited in time, before SIGKILL, so a hang leaves its place behind.
+    faulthandler.register(names.STACK_DUMP_SIGNAL, all_threads=True)
     rclpy.init(args=list(args) if args is not None else sys.argv)
     node: Node | None = None
     executor: Executor | None = None

@@ -13,7 +13,8 @@
 4. runs for the duration (wall time in realtime; in lockstep until the lockstep clock reports its
    ``n`` steps done), then ``/supervisor/stop`` and waits for ``done`` (bounded);
 5. stops the nodes with SIGINT (the recorder last, so the bag holds everything), escalating to
-   SIGKILL after a bounded wait, and reports a node that died early with its exit code;
+   SIGKILL after a bounded wait (a node killed so first writes its threads' stacks to its log),
+   and reports a node that died early with its exit code;
 6. reads the bag and writes ``summary.json`` and PNG plots into it (:mod:`ros_nodes.run_report`).
 
 Exit code: 0 when the run ended ``done`` and every node exited 0; 1 on a fault, a node death or a
@@ -22,6 +23,7 @@ node that had to be killed; 130 on Ctrl-C / SIGTERM (after the same orderly shut
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 import random
@@ -182,10 +184,16 @@ def start_node(name: str, params_file: Path, env: dict[str, str], log_dir: Path)
     return NodeProcess(name, popen, log_path)
 
 
+STACK_DUMP_WAIT_S = 0.5
+"""How long a node that did not exit in time gets to write its stacks before SIGKILL."""
+
+
 def stop_nodes(processes: list[NodeProcess], timeout_s: float = 10.0) -> dict[str, int]:
     """SIGINT to each, wait (bounded), SIGKILL what is left; returns name -> exit code.
 
-    A node killed with SIGKILL reports ``-9``.
+    A node still running at the deadline is first asked for its threads' stacks
+    (:data:`ros_nodes.names.STACK_DUMP_SIGNAL`, written to its log), then killed: it reports
+    ``-9``.
     """
     for process in processes:
         process.send(signal.SIGINT)
@@ -196,9 +204,18 @@ def stop_nodes(processes: list[NodeProcess], timeout_s: float = 10.0) -> dict[st
         try:
             codes[process.name] = process.popen.wait(timeout=remaining)
         except subprocess.TimeoutExpired:
-            process.popen.kill()
-            codes[process.name] = process.popen.wait()
+            codes[process.name] = kill_with_stack_dump(process.popen)
     return codes
+
+
+def kill_with_stack_dump(popen: subprocess.Popen[Any]) -> int:
+    """Ask a hung node for its stacks (into its log), then SIGKILL it; returns its exit code."""
+    with contextlib.suppress(ProcessLookupError):
+        popen.send_signal(names.STACK_DUMP_SIGNAL)
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        return popen.wait(timeout=STACK_DUMP_WAIT_S)
+    popen.kill()
+    return popen.wait()
 
 
 def tail(path: Path, n_lines: int = 8) -> str:
@@ -593,6 +610,11 @@ def launch(options: RunOptions, printer: Callable[[str], None] = print) -> int:
             "nodes that did not exit cleanly: "
             + ", ".join(f"{name} (exit code {code})" for name, code in bad_exits.items())
         )
+        if -signal.SIGKILL in bad_exits.values():
+            printer(
+                f"(exit code -9: killed; a node the launcher had to kill at the stop first wrote "
+                f"its threads' stacks to its log in {run.bag}/logs)"
+            )
     if interrupted:
         return 130
     if error is not None or bad_exits or run.state != names.DONE:

@@ -6,6 +6,7 @@ Topics, services and their QoS (the supervisor's command topic and its ``arm`` s
 
 from __future__ import annotations
 
+import signal
 from typing import Final
 
 # --- node names (one process each) ---------------------------------------------------------
@@ -30,6 +31,11 @@ MODULES: Final[dict[str, str]] = {
     LOCKSTEP: "ros_nodes.lockstep",
 }
 """Node name -> module run as ``python -m MODULE``."""
+
+STACK_DUMP_SIGNAL: Final = signal.SIGUSR1
+"""Makes a node write every thread's stack to its log (``faulthandler``, set up by
+:func:`ros_nodes.base.main`); the launcher sends it to a node that did not exit in time, before
+SIGKILL."""
 
 LIFECYCLE_NODES: Final = (LOAD_SOURCE, PLATFORM)
 """Managed nodes (they stand for hardware): configured at start-up, activated by the supervisor."""

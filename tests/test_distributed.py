@@ -133,8 +133,7 @@ def _stop(processes: list[Any], timeout_s: float = 10.0) -> None:
         try:
             process.wait(timeout=max(deadline - time.monotonic(), 0.1))
         except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
+            launcher.kill_with_stack_dump(process)  # the stacks go to the node's log
 
 
 def test_feedback_run_across_two_hosts(tmp_path: Path) -> None:

@@ -218,6 +218,24 @@ def test_nodes_exit_cleanly_and_finalise_the_bag(tmp_path: Path, sig: int) -> No
     assert is_finished(bag), nodes.log(names.RECORDER)
 
 
+def test_a_node_killed_for_not_exiting_leaves_its_stacks_in_its_log(tmp_path: Path) -> None:
+    """The launcher's SIGKILL of a node that did not exit in time is preceded by a stack dump
+    (faulthandler on ros_nodes.names.STACK_DUMP_SIGNAL): a hang must leave where it hung."""
+    from ros_nodes import launcher
+
+    nodes = NodeSet(tmp_path)
+    try:
+        nodes.start([names.SUPERVISOR], {})
+        nodes.wait_for_nodes([names.SUPERVISOR])
+        code = launcher.kill_with_stack_dump(nodes.processes[names.SUPERVISOR].popen)
+    finally:
+        nodes.close()
+    log = nodes.log(names.SUPERVISOR)
+    assert code == -signal.SIGKILL, (code, log[-800:])
+    assert "Current thread" in log or "Thread 0x" in log, log[-800:]
+    assert "ros_nodes/executor.py" in log, log[-800:]  # the main thread, inside its spin
+
+
 def _start_quiet_run(tmp_path: Path, bag: Path) -> subprocess.Popen[str]:
     """A 60 s realtime feedback run of the quiet config through the CLI, recording to ``bag``."""
     quiet = str(_quiet_config(tmp_path))
