@@ -77,6 +77,14 @@ class SetpointConfig(Validated):
     retry_limit_scale: float = param(
         0.999, description="limit scale of the one retry after a ruckig error", gt=0.5, lt=1
     )
+    neutral_limit_scale: float = param(
+        0.1,
+        description="fraction of the velocity, acceleration and jerk limits for the move to "
+        "neutral after the stop (the stop itself uses the full limits): the wing is spared the "
+        "full envelope's inertial load after every run",
+        gt=0,
+        le=1,
+    )
 
     @classmethod
     def from_platform(cls, platform: PlatformConfig) -> SetpointConfig:
@@ -103,7 +111,8 @@ class SetpointStatus(enum.IntEnum):
     BRAKING = 5
     """:meth:`SetpointGenerator.brake` mode: jerk-limited stop, then hold."""
     RETURNING_TO_NEUTRAL = 6
-    """:meth:`SetpointGenerator.return_to_neutral` mode: stop, then jerk-limited move to 0."""
+    """:meth:`SetpointGenerator.return_to_neutral` mode: stop, then a gentler jerk-limited move to
+    0 (``neutral_limit_scale`` of the limits)."""
 
 
 COMMANDS = ("track", "brake", "return_to_neutral")
@@ -229,6 +238,7 @@ class _Axis:
         self.a_target = self.a_plan * (1.0 - 1e-9)
         self.edge_margin = 1e-9 * (limits.stroke_max - limits.stroke_min)
         self.retry_scale = config.retry_limit_scale
+        self.neutral_scale = config.neutral_limit_scale
         self.otg = Ruckig(1, self.dt)
         self.inp = InputParameter(1)
         # A target is the state wanted one period ahead: reach it at t + dt, not earlier (an
@@ -339,6 +349,14 @@ class _Axis:
             return False
         return result in (Result.Working, Result.Finished)
 
+    def neutral_step(self) -> None:
+        """One period of the move to position 0 at rest, at the neutral limit scale."""
+        self._set_plan_limits(self.neutral_scale)
+        try:
+            self.track_step(0.0, 0.0, 0.0)
+        finally:
+            self._set_plan_limits(1.0)
+
     def track_step(self, p_t: float, v_t: float, a_t: float) -> tuple[SetpointStatus, bool]:
         """One period towards a finite target, with the fallbacks of the module docstring.
 
@@ -433,7 +451,8 @@ class SetpointGenerator:
         self._mode = SetpointMode.BRAKING
 
     def return_to_neutral(self) -> None:
-        """Jerk-limited stop, then jerk-limited move to position 0, until :meth:`resume`."""
+        """Jerk-limited stop, then a jerk-limited move to position 0 at ``neutral_limit_scale`` of
+        the limits, until :meth:`resume`."""
         if self._mode is not SetpointMode.RETURN_TO_NEUTRAL:
             for axis in self._axes:
                 axis.neutral_stopped = False
@@ -466,7 +485,7 @@ class SetpointGenerator:
                     axis.brake_step()
                     axis.neutral_stopped = axis.at_rest
                 else:
-                    axis.track_step(0.0, 0.0, 0.0)
+                    axis.neutral_step()
             statuses = (SetpointStatus.RETURNING_TO_NEUTRAL, SetpointStatus.RETURNING_TO_NEUTRAL)
         else:
             statuses = self._track(target_position, target_velocity, target_acceleration)

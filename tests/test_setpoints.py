@@ -253,7 +253,7 @@ def test_return_to_neutral_stops_then_moves_to_zero() -> None:
     generator = SetpointGenerator(CONFIG)
     p1, v1, a1, _ = _run(generator, 150, _constant((-0.09, 0.25)))
     generator.return_to_neutral()
-    p2, v2, a2, statuses = _run(generator, 1500, _constant((0.09, -0.2)))
+    p2, v2, a2, statuses = _run(generator, 3000, _constant((0.09, -0.2)))
     p, v, a = np.vstack([p1, p2[1:]]), np.vstack([v1, v2[1:]]), np.vstack([a1, a2[1:]])
     _assert_envelope(p, v, a)
     assert set(statuses) == {SetpointStatus.RETURNING_TO_NEUTRAL}
@@ -262,6 +262,16 @@ def test_return_to_neutral_stops_then_moves_to_zero() -> None:
     first_rest = int(np.argmax(heave_v == 0.0))
     assert first_rest > 0 and np.all(heave_v[:first_rest] <= 0.0)
     assert generator.at_neutral
+    # then the move to 0, on each axis from its own rest, inside the scaled (gentler) envelope
+    scale = CONFIG.neutral_limit_scale
+    for i, lim in enumerate(LIMITS):
+        rest = int(np.flatnonzero((v2[:, i] == 0.0) & (a2[:, i] == 0.0))[0])
+        move_v, move_a = v2[rest:, i], a2[rest:, i]
+        assert np.abs(move_v).max() <= scale * lim.max_velocity * (1 + ENVELOPE_RTOL), i
+        assert np.abs(move_a).max() <= scale * lim.max_acceleration * (1 + ENVELOPE_RTOL), i
+        jerk = np.abs(np.diff(move_a)) / DT
+        assert jerk.max() <= scale * lim.max_jerk * (1 + ENVELOPE_RTOL), i
+        assert np.abs(move_v).max() > 0.5 * scale * lim.max_velocity, i  # it did move
 
 
 def test_reset_clips_to_stroke_and_ignores_nonfinite() -> None:
