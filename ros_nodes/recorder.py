@@ -53,15 +53,26 @@ class Recorder(Node):
         mode = params.declare(self, "mode", "feedback", description="run mode, stored in the bag")
         if not bag_path:
             raise ConfigError("parameter bag_path: expected a bag directory to create, got none")
+        self._count = 0
         self._writer: BagWriter | None = BagWriter(
             bag_path,
             config_text=run_config_text(config),
             software_version=__version__,
             custom_data={"mode": mode, "clock": clock_mode},
         )
-        self._count = 0
+        try:
+            self._subscribe(clock_mode, bag_path)
+        except BaseException:
+            # a signal (or an error) while subscribing: the bag is finalised all the same
+            self.close()
+            raise
+
+    def _subscribe(self, clock_mode: str, bag_path: str) -> None:
+        """One raw subscription per topic of the run, and the recorder's own reporting."""
+        assert self._writer is not None
         self._control_subscriptions: dict[str, Any] = {}
-        for topic, (type_name, offered) in sorted(run_topics(clock_mode).items()):
+        recorded = run_topics(clock_mode)
+        for topic, (type_name, offered) in sorted(recorded.items()):
             self._writer.add_topic(topic, type_name, offered)
             subscription = self.create_subscription(
                 message_class(type_name),
@@ -86,7 +97,7 @@ class Recorder(Node):
         )
         self.create_timer(1.0, self._report, clock=base.steady_clock())
         self._match_timer = self.create_timer(0.05, self._check_matched, clock=base.steady_clock())
-        self.get_logger().info(f"recording {len(run_topics(clock_mode))} topics to {bag_path}")
+        self.get_logger().info(f"recording {len(recorded)} topics to {bag_path}")
 
     def _on_message(self, topic: str, data: bytes, info: dict[str, int]) -> None:
         if self._writer is None:
