@@ -233,7 +233,8 @@ def test_a_node_killed_for_not_exiting_leaves_its_stacks_in_its_log(tmp_path: Pa
     log = nodes.log(names.SUPERVISOR)
     assert code == -signal.SIGKILL, (code, log[-800:])
     assert "Current thread" in log or "Thread 0x" in log, log[-800:]
-    assert "ros_nodes/executor.py" in log, log[-800:]  # the main thread, inside its spin
+    # the main thread inside ros_nodes.base.main: spinning, or still settling its start-up
+    assert "ros_nodes/base.py" in log, log[-800:]
 
 
 def _start_quiet_run(tmp_path: Path, bag: Path) -> subprocess.Popen[str]:
