@@ -3,7 +3,7 @@
 On each target (``/model/target`` or the profile player's, stamp ``t_k``) it runs
 :meth:`sim_core.setpoints.SetpointGenerator.update` and publishes the setpoint on
 ``/platform/setpoint`` stamped ``t_k``: one setpoint per target, always inside the envelope. The
-supervisor commands the mode on :data:`ros_nodes.topics.SETPOINT_COMMAND` (latched
+supervisor commands the mode on :data:`msgs_py.topics.SETPOINT_COMMAND` (latched
 std_msgs/String): ``track``, ``brake`` (jerk-limited stop, then hold) or ``return_to_neutral``.
 
 Envelope guard (latched until the next ``track`` command, i.e. the next run): a target the
@@ -146,16 +146,12 @@ class SetpointPublisher(Node):
     def _set_mode(self, command: str) -> None:
         was_tracking = self._generator.mode is SetpointMode.TRACKING
         self._command = command
+        self._generator.command(command)
         if command == "track":
-            self._generator.resume()
             self._fault = ""
             self._stop_updates = None
             self._stale.disarm()  # armed again by the first target
             return
-        if command == "brake":
-            self._generator.brake()
-        else:
-            self._generator.return_to_neutral()
         if was_tracking or self._stop_updates is None:
             self._stop_updates = self._updates
 

@@ -178,7 +178,7 @@ def replay_setpoints(
     next_command = 0
     for k in range(n):
         while next_command < len(pending) and pending[next_command][0] <= k:
-            _apply(generator, pending[next_command][2])
+            generator.command(pending[next_command][2])
             next_command += 1
         setpoint, status = generator.update(goals[k, 0], goals[k, 1], goals[k, 2])
         setpoints[k, 0] = setpoint.position
@@ -186,15 +186,6 @@ def replay_setpoints(
         setpoints[k, 2] = setpoint.acceleration
         statuses[k] = status
     return setpoints, statuses
-
-
-def _apply(generator: SetpointGenerator, command: str) -> None:
-    if command == "track":
-        generator.resume()
-    elif command == "brake":
-        generator.brake()
-    else:
-        generator.return_to_neutral()
 
 
 def replay_profile(profile: Profile, times_s: ArrayLike) -> FloatArray:

@@ -450,6 +450,17 @@ class SetpointGenerator:
         """Jerk-limited stop of both axes, then hold, until :meth:`resume`."""
         self._mode = SetpointMode.BRAKING
 
+    def command(self, name: str) -> None:
+        """Apply one of the supervisor's :data:`COMMANDS`; ``ValueError`` for any other name."""
+        if name == "track":
+            self.resume()
+        elif name == "brake":
+            self.brake()
+        elif name == "return_to_neutral":
+            self.return_to_neutral()
+        else:
+            raise ValueError(f"setpoint command {name!r}: expected one of {COMMANDS}")
+
     def return_to_neutral(self) -> None:
         """Jerk-limited stop, then a jerk-limited move to position 0 at ``neutral_limit_scale`` of
         the limits, until :meth:`resume`."""

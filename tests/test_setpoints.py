@@ -311,3 +311,16 @@ def test_closed_form_stop_matches_ruckig_velocity_interface() -> None:
             p, v, a = stop_state_at(0.0, v0, a0, segments, t)
             (p_r,), (v_r,), (a_r,) = reference.at_time(t)[:3]
             assert (p, v, a) == pytest.approx((p_r, v_r, a_r), abs=1e-9)
+
+
+def test_supervisor_commands_set_the_generator_mode() -> None:
+    generator = SetpointGenerator(CONFIG)
+    for name, mode in (
+        ("brake", SetpointMode.BRAKING),
+        ("return_to_neutral", SetpointMode.RETURN_TO_NEUTRAL),
+        ("track", SetpointMode.TRACKING),
+    ):
+        generator.command(name)
+        assert generator.mode is mode, name
+    with pytest.raises(ValueError, match="'hold'"):
+        generator.command("hold")
