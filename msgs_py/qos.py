@@ -142,11 +142,6 @@ def qos_for(topic: str, clock_mode: str = "lockstep") -> QosSpec:
         ) from None
 
 
-def recorder_qos(topic: str, clock_mode: str = "lockstep") -> QosSpec:
-    """The profile the recorder subscribes to a project topic with (:func:`deepened`)."""
-    return deepened(qos_for(topic, clock_mode))
-
-
 def deepened(spec: QosSpec) -> QosSpec:
     """``spec`` with a history of at least :data:`RECORDER_DEPTH`: the recorder's profile for a
     topic offered with ``spec``.

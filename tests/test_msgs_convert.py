@@ -195,17 +195,17 @@ def test_every_topic_has_a_type_qos_and_recorded_schema() -> None:
         assert spec.type_name in topics.RECORDED_TYPES, name
         assert name in qos.TOPIC_QOS, name
     assert topics.JOINT_NAMES == ("heave", "pitch")
-    assert qos.recorder_qos(topics.BALANCE_WRENCH).depth == qos.RECORDER_DEPTH
+    assert qos.deepened(qos.qos_for(topics.BALANCE_WRENCH)).depth == qos.RECORDER_DEPTH
     # realtime control topics are best effort (a reliable writer blocks on a slow reader);
     # lockstep needs every sample: reliable
     for topic in qos.CONTROL_TOPICS:
         assert qos.qos_for(topic, "realtime").reliability == "best_effort", topic
         assert qos.qos_for(topic, "lockstep").reliability == "reliable", topic
-        assert qos.recorder_qos(topic, "realtime").reliability == "best_effort", topic
+        assert qos.deepened(qos.qos_for(topic, "realtime")).reliability == "best_effort", topic
     assert qos.qos_for(topics.SUPERVISOR_STATE, "realtime") == qos.LATCHED
     with pytest.raises(ValueError, match="clock_mode"):
         qos.control_qos("wall")
-    assert qos.recorder_qos(topics.SUPERVISOR_STATE).durability == "transient_local"
+    assert qos.deepened(qos.qos_for(topics.SUPERVISOR_STATE)).durability == "transient_local"
     with pytest.raises(ValueError, match="depth"):
         qos.QosSpec("reliable", "volatile", 0)
 
