@@ -51,8 +51,7 @@ def drift_warning(config: RunConfig, duration_s: float | None = None) -> str | N
 
     The hybrid loop keeps the free flight's neutrally stable heave, and the platform's measurement
     noise fed back to the model makes it wander (offline, the default platform's run reaches the
-    stroke end
-    near 70 s). ``model.heave_washout_s`` bounds it (:mod:`sim_core.washout`).
+    stroke end near 70 s). ``model.heave_washout_s`` bounds it (:mod:`sim_core.washout`).
     """
     duration = config.loop.duration_s if duration_s is None else duration_s
     if duration <= LONG_RUN_S or config.model.heave_washout_s > 0:
