@@ -35,13 +35,13 @@ import time
 import numpy as np
 
 from sim_core.config.run_config import load_run_config
+from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.compensation.adaptive import AdaptiveEstimator
 from sim_core.loop.compensation.command import CommandCompensator
 from sim_core.loop.compensation.config import CompensationConfig
-from sim_core.loop.compensation.monitor import SyncMonitor
 from sim_core.loop.compensation.prediction import PredictiveModel
-from sim_core.loop.substructure import ModelKernel
 from sim_core.model.assembly import build_parts
+from sim_core.run.sync_watchdog import SyncWatchdog
 from sim_core.structure.fit.blas_threads import single_blas_thread
 from sim_core.studies.compensated_stability import delay_margin
 from sim_core.studies.compensation_table import IDENTIFIED, RIGS, WRONG, case, rig, tunnel_parts
@@ -70,13 +70,14 @@ def per_tick(ticks: int, repeats: int) -> dict[str, dict[str, float]]:
     config = load_run_config()
     parts = build_parts(config)
     wrench, measured = np.full(6, 1e-3), np.full((3, 2), 1e-4)
-    kernel = ModelKernel(config, parts=parts)
-    prediction = PredictiveModel(config, 12, parts=parts)
+    build = LoopBuilder(config, parts)
+    kernel = build.model_kernel()
+    prediction = PredictiveModel(parts, build.gust(), build.period_s, (12, 12))
     platform = rig("servo_hydraulic")
     comp = CompensationConfig()
     command = CommandCompensator(comp, comp.assumed(platform), platform.limits())
     estimator = AdaptiveEstimator(1e-3, (0.0084, 0.0084))
-    monitor = SyncMonitor(1e-3, 13)
+    monitor = SyncWatchdog(1e-3, 13)
     steps = {
         "prediction": lambda t: prediction.step(t, (wrench, measured)),
         "command": lambda t: command.step(t, measured),

@@ -17,8 +17,8 @@ import numpy as np
 
 from sim_core.aero.gusts import GustField
 from sim_core.config.run_config import RunConfig, load_run_config, with_changes
+from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.platform import Platform
-from sim_core.loop.substructure import ModelKernel
 from sim_core.model.assembly import build_parts, free_flight
 from sim_core.model.statespace import DiscreteStepper, discretize, simulate, simulate_lifted
 
@@ -46,7 +46,7 @@ def main() -> None:
             f"{median_run * 1e3:.1f} ms -> real-time factor {10.0 / median_run:.0f} (goal >= 500)"
         )
 
-    kernel = ModelKernel(config, parts=parts)
+    kernel = LoopBuilder(config, parts).model_kernel()
     inp = (np.zeros(6), np.zeros(2))  # wrench, measured acceleration
     n = 20000
     per_step = []

@@ -9,11 +9,11 @@ The player answers each measured platform state (``/platform/measured``, stamp `
 one target stamped ``t_k``: so it plays at the loop rate in both clocks, and deterministically in
 lockstep. Profile time runs from the first measured state after ``start`` (automatic with
 ``autostart``); at the end it holds the last position at rest, or starts over with ``loop``.
-With the run config's compensation on, the profile is played ahead by the assumed platform delay
-plus one period (:func:`sim_core.loop.compensation.stages.profile_lead_s`) and the setpoint node
-inverts the assumed servo, so the played motion matches the profile in time and amplitude.
-While stopped it holds the last position at rest. Services ``/profile_player/start`` and
-``/profile_player/stop`` (std_srvs/Trigger).
+With the run config's compensation on, each axis of the profile is played ahead by its assumed
+platform delay plus one period (:meth:`sim_core.hybrid.builder.LoopBuilder.profile_lead_s`) and
+the setpoint node inverts the assumed servo, so the played motion matches the profile in time
+and amplitude. While stopped it holds the last position at rest. Services
+``/profile_player/start`` and ``/profile_player/stop`` (std_srvs/Trigger).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from ros_nodes import base, names, wire_io
 from ros_nodes.tunables import Tunables
 from sim_core.config.node_options import ProfilePlayerOptions
 from sim_core.errors import ConfigError
-from sim_core.loop.compensation.stages import profile_lead_s
+from sim_core.hybrid.builder import LoopBuilder
 from sim_core.run.timebase import S_PER_NS
 from sim_core.studies.profile import Profile, load_profile
 
@@ -97,7 +97,7 @@ class ProfilePlayer(Node):
         options = sections["ProfilePlayerOptions"]
         self._config = base.with_sections(self._config, sections)
         # Played ahead by the assumed delay (the setpoint node inverts the servo).
-        self._lead_s = profile_lead_s(self._config)
+        self._lead_s = LoopBuilder(self._config).profile_lead_s()
         self._path = options.profile_file
         self.autostart = options.autostart
         self.loop = options.loop
@@ -155,14 +155,8 @@ class ProfilePlayer(Node):
                         now=True,
                     )
             if self._playing:
-                position, velocity, acceleration = self._profile.sample(
-                    self._profile.start_s + t_s + self._lead_s
-                )
-                self._motion[0], self._motion[1], self._motion[2] = (
-                    position,
-                    velocity,
-                    acceleration,
-                )
+                start = self._profile.start_s
+                self._profile.sample_ahead(start + t_s, self._lead_s, self._motion)
                 target = self._motion
         self._publisher.publish(wire.MOTION.encode(target, stamp_ns))
 

@@ -1,11 +1,13 @@
 """Setpoint publisher node: the envelope guard of :mod:`sim_core.run.guard` on ROS.
 
-On each target (``/model/target`` or the profile player's, stamp ``t_k``) it steps
-:class:`~sim_core.run.guard.SetpointGuard` under the supervisor's command (in lockstep, the
-verdict of tick ``k``: :class:`sim_core.run.tick_order.TickOrder`), then the run config's command
-stage of ``compensation``, and publishes the command on ``/platform/setpoint`` stamped ``t_k``
-(:mod:`ros_nodes.setpoint_inputs`). In realtime it brakes on stale targets and steps the stop on
-its own timer. The rules: docs/design.md, "Setpoint publisher".
+On each target (``/model/target`` or the profile player's, stamp ``t_k``) it steps the setpoint
+stage (:class:`sim_core.hybrid.setpoint_stage.SetpointStage`, built by
+:class:`sim_core.hybrid.builder.LoopBuilder`: the envelope guard, then the run config's command
+stage of ``compensation``) under the supervisor's command (in lockstep, the verdict of tick
+``k``: :class:`sim_core.run.tick_order.TickOrder`), and publishes the command on
+``/platform/setpoint`` stamped ``t_k``. The adaptive estimator, when configured, watches
+``/platform/measured``. In realtime it brakes on stale targets and steps the stop on its own
+timer. The rules: docs/design.md, "Setpoint publisher".
 """
 
 from __future__ import annotations
@@ -14,27 +16,25 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from rclpy.node import Node
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from msgs_py import convert, qos, topics
-from ros_nodes import base, names
-from ros_nodes.setpoint_inputs import SetpointInputs
+from msgs_py import convert, qos, topics, wire
+from ros_nodes import base, names, wire_io
 from ros_nodes.tunables import Tunables
-from sim_core.config.run_config import RunConfig
-from sim_core.loop.compensation.command import CommandCompensator
-from sim_core.loop.compensation.stages import build_command_stage
+from sim_core.hybrid.builder import LoopBuilder
+from sim_core.hybrid.setpoint_stage import SetpointStage
 from sim_core.loop.setpoints import COMMANDS, SetpointCommand, SetpointConfig
-from sim_core.run.faults import FaultInjector
-from sim_core.run.guard import SetpointGuard, nan_target
 from sim_core.run.modes import ClockMode
 from sim_core.run.tick_order import MeasuredStates, TickOrder
+from sim_core.run.timebase import S_PER_NS
 from sim_core.run.watchdog import StaleWatchdog
 
 _SECTIONS = ("platform", "loop", "faults", "compensation", "guard")
 
 
-class SetpointPublisher(SetpointInputs):
+class SetpointPublisher(Node):
     """Target in, guarded jerk-limited platform setpoint out."""
 
     def __init__(self, *, node_name: str = names.SETPOINT, **kwargs: object) -> None:
@@ -50,10 +50,10 @@ class SetpointPublisher(SetpointInputs):
         self._states, self._motion = MeasuredStates(), np.zeros((3, 2))
         self._measured_subscription: object | None = None  # subscribed once, when needed
         self._build(self.tunables.sections)
-        self._target, self._nan = np.zeros((3, 2)), nan_target()
+        self._target = np.zeros((3, 2))
         self._order = TickOrder()  # lockstep: targets waiting for their verdicts
         self._verdict, self._setpoint_cdr = "", b""
-        self._bad_targets, self._last_stamp_ns = 0, -1
+        self._last_stamp_ns = -1
         self._self_timer = None
         control = qos.to_rclpy(qos.control_qos(self.clock_mode))
         self._publisher = self.create_publisher(JointTrajectory, topics.PLATFORM_SETPOINT, control)
@@ -74,22 +74,26 @@ class SetpointPublisher(SetpointInputs):
 
     # --- parameters ----------------------------------------------------------------------------
 
-    def _make_guard(self, sections: Mapping[str, Any]) -> SetpointGuard:
-        """The guard of ``sections`` (ConfigError: a stopping time the envelope cannot keep)."""
+    def _make_stage(self, sections: Mapping[str, Any]) -> SetpointStage:
+        """The stage of ``sections`` (ConfigError: a stopping time the envelope cannot keep)."""
         config = base.with_sections(self._config, sections)
-        limits = config.platform.limits()
-        return SetpointGuard(sections["setpoint"], limits, config.loop.period_s, config.guard)
+        return LoopBuilder(config).setpoints(sections["setpoint"])
 
     def _check_config(self, sections: Mapping[str, Any]) -> None:
-        self._make_guard(sections)
+        self._make_stage(sections)
 
     def _build(self, sections: Mapping[str, Any]) -> None:
-        """The guard, the command stage, the fault injection and the stale-target timer."""
-        self._guard = self._make_guard(sections)
+        """The setpoint stage, the stale-target timer, and the measured states when the
+        adaptive estimator watches them."""
+        self._stage = stage = self._make_stage(sections)
+        self._guard = stage.guard
         self._config = config = base.with_sections(self._config, sections)
-        self._compensator = self._command_stage(config)
-        self._faults = FaultInjector(config.faults, config.loop.period_s)
         self.period_s = config.loop.period_s
+        if stage.needs_measured and self._measured_subscription is None:
+            control = qos.to_rclpy(qos.control_qos(self.clock_mode))
+            self._measured_subscription = self.create_subscription(
+                JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True
+            )
         self._stale = StaleWatchdog(topics.MODEL_TARGET, config.guard.target_timeout_s)
         if self._stale_timer is not None:
             self.destroy_timer(self._stale_timer)
@@ -98,23 +102,11 @@ class SetpointPublisher(SetpointInputs):
             period = min(0.02, config.guard.target_timeout_s / 4)
             self._stale_timer = self.create_timer(period, self._check_stale, clock=self._steady)
 
-    def _command_stage(self, config: RunConfig) -> CommandCompensator:
-        """The command stage (inverse of the assumed servo; extrapolation, with the adaptive
-        estimator, if configured) after the guarded setpoint: what is published is the
-        platform's command. The adaptive estimator watches ``/platform/measured``."""
-        stage = build_command_stage(config)
-        if stage.estimator is not None and self._measured_subscription is None:
-            control = qos.to_rclpy(qos.control_qos(self.clock_mode))
-            self._measured_subscription = self.create_subscription(
-                JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True
-            )
-        return stage
-
     def _report(self, message: str, level: convert.DiagnosticLevel | None = None) -> None:
         guard = self._guard
         values: dict[str, object] = {"lifecycle": "configured", "mode": guard.mode.value}
         values.update(guard.report().values())
-        values.update(updates=guard.updates, bad_targets=self._bad_targets)
+        values.update(updates=guard.updates, bad_targets=self._stage.bad_targets)
         values.update(self._estimates())
         values.update({f"status_{k.lower()}": v for k, v in guard.status_counts.items()})
         if level is None:
@@ -122,7 +114,7 @@ class SetpointPublisher(SetpointInputs):
         self.diagnostics.update(level, message, values, now=True)
 
     def _apply(self, command: str) -> None:
-        self._guard.command(command)
+        self._stage.command(command)
         if command == SetpointCommand.TRACK:
             self._origin_ns = None  # a run (re)starts: its time from its first target
             self._stale.disarm()  # armed again by the first target
@@ -159,6 +151,78 @@ class SetpointPublisher(SetpointInputs):
             self._self_timer = None
             self._stale.arm(self._steady.now().nanoseconds)
             self._report(self._guard.fault or "stopped without targets", self.diagnostics.level)
+
+    # --- inputs and the step -------------------------------------------------------------------
+
+    def _estimates(self) -> dict[str, float]:
+        """The adaptive estimates per axis (none without the adaptive scheme)."""
+        estimator = self._stage.compensator.estimator
+        return estimator.values() if estimator is not None else {}
+
+    def _on_measured(self, data: bytes) -> None:
+        stamp_ns, problem = wire_io.motion_from_cdr(data, self._motion)
+        if stamp_ns is None:
+            self.get_logger().error(f"measured state refused: {problem}", throttle_duration_sec=1)
+            return
+        self._states.add(stamp_ns, self._motion)  # NaN if refused: the estimator holds
+        if self._lockstep and self._order.waiting(stamp_ns):
+            self._advance()
+
+    def _on_verdict(self, msg: convert.DiagnosticArray) -> None:
+        stamp_ns, command, _ = convert.verdict_from_msg(msg)
+        self._order.verdict(stamp_ns, command)
+        self._advance()
+
+    def _on_target(self, data: bytes) -> None:
+        if not self._lockstep:
+            now = self._steady.now().nanoseconds
+            if not self._stale.armed and self._guard.command_name == SetpointCommand.TRACK:
+                if not self._guard.fault:
+                    self._stale.arm(now)
+            self._stale.feed(now)
+            if self._self_timer is not None:
+                return  # a stop without targets is being stepped on the node's own timer
+        stamp_ns, problem = wire_io.motion_from_cdr(data, self._target)
+        if stamp_ns is None:  # no usable stamp: answer on the node's clock
+            stamp_ns = max(base.now_ns(self), 0)
+        elif self._lockstep and stamp_ns <= self._last_stamp_ns:
+            if stamp_ns == self._last_stamp_ns:  # a repeated target: the same answer again
+                self._publisher.publish(self._setpoint_cdr)
+            return
+        if not self._lockstep:
+            self._step(stamp_ns, self._target, problem)
+            return
+        self._order.target(stamp_ns, self._target, problem)
+        self._advance()
+
+    def _advance(self) -> None:
+        """Lockstep: step every target whose tick's verdict is in, in stamp order (and, for
+        the estimator, whose tick's measured state is in)."""
+        states = self._states if self._stage.needs_measured else None
+        for stamp_ns, target, problem, command in self._order.ready(states):
+            if command != self._verdict:
+                self._verdict = command
+                self._apply(command)
+            self._step(stamp_ns, target, problem)
+
+    def _step(self, stamp_ns: int, target: np.ndarray | None, problem: str = "") -> None:
+        if self._origin_ns is None:
+            self._origin_ns = stamp_ns
+        t_s = (stamp_ns - self._origin_ns) * S_PER_NS  # run time
+        measured = self._states.at(stamp_ns) if self._stage.needs_measured else None
+        command, _ = self._stage.step(t_s, (target, measured, problem))
+        self._last_stamp_ns = max(self._last_stamp_ns, stamp_ns)
+        self._setpoint_cdr = wire.MOTION.encode(command, stamp_ns)
+        self._publisher.publish(self._setpoint_cdr)
+        guard = self._guard
+        if self._stage.tripped_now:
+            self.get_logger().error(f"{guard.fault}: braking")
+            self._report(f"{guard.fault}: braking")
+        elif guard.changed and guard.mode is not SetpointCommand.TRACK:
+            self._report(guard.fault or f"mode {guard.mode.value}", self.diagnostics.level)
+        elif guard.changed or guard.updates % 500 == 0:
+            values = {**guard.report().values(), "updates": guard.updates, **self._estimates()}
+            self.diagnostics.set_values(values)
 
 
 def main(args: list[str] | None = None) -> int:

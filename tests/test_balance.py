@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from sim_core.config.run_config import load_run_config, with_changes
+from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.load_source import LoadSourceKernel
 
 PERIOD_S = 0.001
@@ -60,8 +61,10 @@ def _amplitude(signal: np.ndarray, f_hz: float) -> float:
 def test_low_pass_passes_one_over_root_two_at_its_cut_off(ratio: float) -> None:
     cutoff_hz = 20.0
     f_hz = ratio * cutoff_hz
-    raw = _wrench_under_heave(LoadSourceKernel(_config()), f_hz, 6.0)[:, FZ]
-    filtered = _wrench_under_heave(LoadSourceKernel(_config(cutoff_hz=cutoff_hz)), f_hz, 6.0)
+    raw = _wrench_under_heave(LoopBuilder(_config()).load_source(), f_hz, 6.0)[:, FZ]
+    filtered = _wrench_under_heave(
+        LoopBuilder(_config(cutoff_hz=cutoff_hz)).load_source(), f_hz, 6.0
+    )
     gain = _amplitude(filtered[:, FZ], f_hz) / _amplitude(raw, f_hz)
     expected = 1.0 / math.sqrt(1.0 + ratio**2)
     assert gain == pytest.approx(expected, rel=0.01), (
@@ -70,7 +73,7 @@ def test_low_pass_passes_one_over_root_two_at_its_cut_off(ratio: float) -> None:
 
 
 def test_bias_is_added_to_every_sample() -> None:
-    kernel = LoadSourceKernel(_config(force_bias_n=0.7, moment_bias_nm=-0.05))
+    kernel = LoopBuilder(_config(force_bias_n=0.7, moment_bias_nm=-0.05)).load_source()
     rest = np.zeros((3, 2))
     for k in range(50):
         wrench, _ = kernel.step(k * PERIOD_S, rest)
@@ -78,7 +81,9 @@ def test_bias_is_added_to_every_sample() -> None:
 
 
 def test_noise_has_the_configured_standard_deviation_and_is_seeded() -> None:
-    kernel = LoadSourceKernel(_config(force_noise_std_n=0.2, moment_noise_std_nm=0.01, seed=4))
+    kernel = LoopBuilder(
+        _config(force_noise_std_n=0.2, moment_noise_std_nm=0.01, seed=4)
+    ).load_source()
     rest = np.zeros((3, 2))
 
     def record() -> np.ndarray:

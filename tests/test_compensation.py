@@ -200,12 +200,13 @@ def test_default_assumed_platform_is_the_platform_config() -> None:
 def test_feedforward_profile_played_ahead_matches_in_time_and_amplitude(f_hz: float) -> None:
     """A sine profile played profile_lead_s ahead through the command stage and a 12 ms, 12 Hz
     position servo: the measured motion is the profile (amplitude 1 %, phase 2 deg)."""
-    from sim_core.loop.compensation.stages import profile_lead_s
+    from sim_core.hybrid.builder import LoopBuilder
 
     platform = _platform(0.012, "second_order").noise_free()
     config = dataclasses.replace(load_run_config(), platform=platform)
-    lead = profile_lead_s(config)
-    assert lead == pytest.approx(0.013)
+    lead, lead_pitch = LoopBuilder(config).profile_lead_s()
+    assert lead == pytest.approx(0.013)  # the 12 ms delay and the tick's 1 ms
+    assert lead_pitch == pytest.approx(0.013)
     compensation = CompensationConfig(delay="none", servo_inverse=True)
     stage = CommandCompensator(compensation, compensation.assumed(platform), platform.limits())
     plant = Platform(platform, DT)
@@ -243,7 +244,7 @@ def _adaptive_loop_history(faults: dict[str, float], duration_s: float) -> tuple
         faults=faults,
     )
     loop = HybridLoop(config, build_parts(config))
-    estimator = loop.compensation.estimator
+    estimator = loop.setpoints.compensator.estimator
     assert estimator is not None
     modes, history = [], []
     for k in range(config.n_steps):

@@ -88,10 +88,10 @@ def test_tracking_indicator_of_a_lagging_sine_is_minus_pi_a2_sin_phi_per_cycle()
 
     import numpy as np
 
-    from sim_core.loop.compensation.monitor import SyncMonitor
+    from sim_core.run.sync_watchdog import SyncWatchdog
 
     dt, f_hz, amplitude, lag_s = 1e-3, 2.0, 0.01, 0.01
-    monitor = SyncMonitor(dt, 1)
+    monitor = SyncWatchdog(dt, 1)
     setpoint, measured = np.zeros((3, 2)), np.zeros((3, 2))
     w = 2 * math.pi * f_hz
     for k in range(2000):  # four cycles; the setpoint of tick k is wanted at t_(k+1)
@@ -150,12 +150,12 @@ def test_the_model_platform_identify_fits_meets_the_bounds(setup, rig_name, boun
 def _loop_with_monitor(run, parts, tunnel, **monitor_options):
     """simulate_hybrid's loop with the synchronisation monitor built with ``monitor_options``
     (to leave one criterion alone, or none); returns (loop, when the guard tripped or None)."""
-    from sim_core.loop.compensation.monitor import SyncMonitor
+    from sim_core.run.sync_watchdog import SyncWatchdog
     from sim_core.studies.hybrid_loop import HybridLoop
 
     loop = HybridLoop(run, parts, tunnel_parts=tunnel)
-    old = loop.compensation.monitor
-    loop.compensation.monitor = SyncMonitor(run.loop.period_s, old.lead_periods, **monitor_options)
+    old = loop.model.watchdog
+    loop.model.watchdog = SyncWatchdog(run.loop.period_s, old.lead_periods, **monitor_options)
     guard_at = None
     for k in range(run.n_steps):
         t = k * run.loop.period_s
@@ -181,9 +181,9 @@ def test_energy_growth_faults_an_unstable_loop_before_the_guard_has_to(setup, de
     comp = CompensationConfig.off() if delay == "none" else CompensationConfig(delay="adaptive")
     run = dataclasses.replace(config, platform=rig("servo_hydraulic"), compensation=comp)
     unwatched, guard_at = _loop_with_monitor(run, parts, tunnel, **NO_MONITOR)
-    assert unwatched.compensation.monitor.energy_growth_at_s is None
+    assert unwatched.model.watchdog.energy_growth_at_s is None
     watched, _ = _loop_with_monitor(run, parts, tunnel, **NO_TRACKING)
-    at = watched.compensation.monitor.energy_growth_at_s
+    at = watched.model.watchdog.energy_growth_at_s
     assert at is not None and 0.2 < at < (guard_at or run.loop.duration_s), (at, guard_at)
     assert watched.supervisor.state == "fault", watched.supervisor.reason
     assert "energy growth" in watched.supervisor.reason, watched.supervisor.reason
@@ -195,5 +195,5 @@ def test_energy_growth_leaves_a_stable_compensated_loop_alone(setup, rig_name) -
     config, parts, tunnel = setup
     run = dataclasses.replace(config, platform=rig(rig_name))
     loop, _ = _loop_with_monitor(run, parts, tunnel, **NO_TRACKING)
-    assert loop.compensation.monitor.energy_growth_at_s is None
+    assert loop.model.watchdog.energy_growth_at_s is None
     assert loop.supervisor.state == "running", loop.supervisor.reason

@@ -16,7 +16,7 @@ import pytest
 
 from sim_core.aero.gusts import GustField
 from sim_core.config.run_config import RunConfig, load_run_config
-from sim_core.loop.compensation.config import assumed_delay_periods
+from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.compensation.prediction import PredictionStatus, PredictiveModel
 from sim_core.loop.platform import PlatformConfig
 from sim_core.model.assembly import ROOT_LOADS, WRENCH, build_parts
@@ -62,14 +62,20 @@ class ReferencePrediction:
         return self.target, PredictionStatus.OK
 
 
+def _prediction(config: RunConfig, delay_periods: int) -> PredictiveModel:
+    build = LoopBuilder(config)
+    delays = (delay_periods, delay_periods)
+    return PredictiveModel(build.parts, build.gust(), build.period_s, delays)
+
+
 def _run(config: RunConfig, reference: bool) -> dict[str, np.ndarray]:
     parts = build_parts(config)
     loop = HybridLoop(config, parts, tunnel_parts=tunnel_parts(config))
-    fast = loop.compensation.prediction
-    assert fast is not None
+    fast = loop.model.kernel
+    assert isinstance(fast, PredictiveModel)
     if reference:
         tail = float(parts.tail.gust_offset_m)
-        loop.compensation.prediction = ReferencePrediction(fast, config, tail)  # type: ignore[assignment]
+        loop.model.kernel = ReferencePrediction(fast, config, tail)  # type: ignore[assignment]
     n = round(config.loop.duration_s / config.loop.period_s)
     out = {name: np.zeros((n, 2)) for name in ("target", "measured", "command")}
     for k in range(n):
@@ -84,8 +90,7 @@ def _run(config: RunConfig, reference: bool) -> dict[str, np.ndarray]:
 def test_fused_prediction_equals_the_two_steppers_in_the_closed_loop(preset: str) -> None:
     config = dataclasses.replace(load_run_config(), platform=PlatformConfig.preset(preset))
     if preset == "servo_hydraulic":
-        assumed = config.compensation.assumed(config.platform)
-        assert assumed_delay_periods(assumed, config.loop.period_s) == 12  # 12 ms, as stated
+        assert LoopBuilder(config).delay_periods() == (12, 12)  # 12 ms, as stated
     fast, slow = _run(config, reference=False), _run(config, reference=True)
     for name in fast:
         scale = np.max(np.abs(slow[name]), axis=0)
@@ -99,7 +104,7 @@ def test_prediction_states_never_reach_subnormal_numbers() -> None:
     subnormal numbers (below 2.2e-308), whose arithmetic costs a hundred times more. The fast
     path flushes them to zero instead."""
     config = load_run_config()
-    model = PredictiveModel(config, 12)
+    model = _prediction(config, 12)
     wrench, measured = np.zeros(6), np.zeros((3, 2))
     tiny = np.finfo(float).tiny
     for k in range(12000):  # the gust is over after 0.3 s
@@ -115,7 +120,7 @@ def test_a_nonfinite_input_keeps_the_state(where: str) -> None:
     """A NaN anywhere in the inputs (also a wrench component the model does not use) is reported
     and the tick skipped: afterwards the model equals one that never saw that tick."""
     config = load_run_config()
-    hit, clean = PredictiveModel(config, 5), PredictiveModel(config, 5)
+    hit, clean = _prediction(config, 5), _prediction(config, 5)
     rng = np.random.default_rng(3)
     for k in range(120):
         t = 0.18 + k * config.loop.period_s  # inside the gust

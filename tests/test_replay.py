@@ -26,7 +26,7 @@ from msgs_py import topics
 from msgs_py.bag_arrays import read_bag_arrays, recorded_config, recorded_run
 from sim_core.config.run_config import RunConfig, run_config_from_mapping
 from sim_core.errors import DataError
-from sim_core.loop.compensation.stages import profile_lead_s
+from sim_core.hybrid.builder import LoopBuilder
 from sim_core.run.guard import GuardStatus
 from sim_core.studies.profile import load_profile
 from sim_core.studies.replay import (
@@ -143,7 +143,9 @@ def test_targets_reproduced_offline(bag: dict) -> None:
         what = "model on the recorded wrench"
     else:
         profile = load_profile(bag["path"] / "profile.csv", bag["config"].platform.limits())
-        targets = replay_profile(profile, run.profile_times_s, profile_lead_s(bag["config"]))
+        targets = replay_profile(
+            profile, run.profile_times_s, LoopBuilder(bag["config"]).profile_lead_s()
+        )
         what = "profile player on profile.csv"
     assert np.ptp(run.targets[:, 0, 0]) > 1e-4, "the recorded heave target should move"
     _check(motion_differences("target", targets, run.targets), what)

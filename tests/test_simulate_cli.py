@@ -64,10 +64,10 @@ def test_a_faulted_hybrid_simulation_exits_1(tmp_path: Path) -> None:
     )
     output = result.stdout + result.stderr
     assert result.returncode == 1, output
-    # the synchronisation monitor (or the divergence watchdog) names the unstable loop
-    assert re.search(r"FAULT: model(: platform out of sync| diverged) at t = ", result.stdout), (
-        output
-    )
+    # the synchronisation watchdog (or the divergence watchdog) names the unstable loop, in the
+    # words the model node puts on /diagnostics
+    unstable = r"FAULT: model(: platform out of sync with the model from| diverged at) t = "
+    assert re.search(unstable, result.stdout), output
     assert "Traceback" not in output, output
     assert (tmp_path / "out" / "hybrid.png").is_file()
     # the summary (and so the plot's marker) names the fault the supervisor ended in

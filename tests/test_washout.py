@@ -13,6 +13,7 @@ import scipy.linalg
 
 from sim_core.config.run_config import load_run_config, with_changes
 from sim_core.errors import ConfigError
+from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.compensation.prediction import PredictiveModel
 from sim_core.model.assembly import (
     ACCELERATIONS,
@@ -225,7 +226,10 @@ def test_prediction_targets_follow_the_washed_free_flight(tau: float) -> None:
     flight within the FOH's error (< 1e-3 below 2 Hz); washed and bare differ there by > 1 %."""
     config = with_changes(load_run_config(), model={"heave_washout_s": tau})
     parts = build_parts(config)
-    model = PredictiveModel(config, 3, parts=parts).aircraft_model
+    gust = LoopBuilder(config, parts).gust()
+    model = PredictiveModel(
+        parts, gust, config.loop.period_s, (3, 3), heave_washout_s=tau
+    ).aircraft_model
     assert model.n_states == free_flight(parts).n_states + (2 if tau > 0 else 0)
     period_s = config.loop.period_s
     for f_hz in (0.2, 0.5, 1.0, 2.0):

@@ -12,15 +12,18 @@ first-order low-pass ``w_k = w_(k-1) + alpha (x_k - w_(k-1))`` with
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from sim_core.aero.gusts import GustField
-from sim_core.config.run_config import RunConfig
 from sim_core.loop.tick import KernelStatus, Motion
-from sim_core.model.assembly import Parts, build_parts, check_step, platform_wing
+from sim_core.model.assembly import Parts, check_step, platform_wing
 from sim_core.model.statespace import DiscreteStepper, discretize
+
+if TYPE_CHECKING:
+    from sim_core.config.run_config import BalanceConfig
 
 FloatArray = NDArray[np.float64]
 
@@ -34,20 +37,22 @@ class LoadSourceKernel:
     the last step.
     """
 
-    def __init__(self, config: RunConfig, parts: Parts | None = None) -> None:
-        self.config = config
-        parts = parts or build_parts(config)
-        period = config.loop.period_s
+    def __init__(
+        self, parts: Parts, gust: GustField, balance: BalanceConfig, period_s: float
+    ) -> None:
+        """``parts``: the specimen's (the wing in the tunnel); ``gust``: the tunnel's gust;
+        ``balance``: the simulated balance; ``period_s``: the loop period."""
+        self.balance = balance
+        period = period_s
         check_step(parts, period)
         self.model = discretize(platform_wing(parts), period, method="foh")
         self._stepper = DiscreteStepper(self.model)
-        self._gust = GustField(config.gust, config.flight.speed_m_s)
+        self._gust = gust
         self._u = np.zeros(len(self.model.input_names))
         self.wrench = np.zeros(6)
         self.tip = np.zeros(2)
         self._raw = np.zeros(6)
         self._noise = np.zeros(6)
-        balance = config.balance
         self._noise_std = np.array(
             [balance.force_noise_std_n] * 3 + [balance.moment_noise_std_nm] * 3
         )
@@ -63,7 +68,7 @@ class LoadSourceKernel:
     def reset(self) -> None:
         """Wing at rest, balance reading its bias, noise generator restarted from its seed."""
         self._stepper.reset()
-        self._rng = np.random.default_rng(self.config.balance.seed)
+        self._rng = np.random.default_rng(self.balance.seed)
         self.wrench[:] = self._bias
         self.tip[:] = 0.0
 

@@ -15,7 +15,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim_core.aero.gusts import GustField
-from sim_core.config.run_config import RunConfig
 from sim_core.errors import DataError
 from sim_core.loop.tick import KernelStatus, Motion
 from sim_core.model.assembly import (
@@ -28,11 +27,10 @@ from sim_core.model.assembly import (
     ROOT_LOADS,
     WRENCH,
     Parts,
-    build_parts,
     numerical_substructure,
 )
 from sim_core.model.statespace import DiscreteStepper, StateSpace, load_model, predictive_foh
-from sim_core.model.washout import HeaveWashout, heave_washout, wash_out_heave
+from sim_core.model.washout import HeaveWashout, wash_out_heave
 
 FloatArray = NDArray[np.float64]
 SUBSTRUCTURE_KIND = "numerical_substructure"
@@ -51,9 +49,8 @@ def load_substructure(path: str | Path) -> StateSpace:
     return model
 
 
-def substructure_model(config: RunConfig, parts: Parts | None = None) -> StateSpace:
-    """The continuous numerical substructure of ``config`` (what an artifact stores)."""
-    parts = parts or build_parts(config)
+def substructure_model(parts: Parts) -> StateSpace:
+    """The continuous numerical substructure of ``parts`` (what an artifact stores)."""
     return numerical_substructure(parts)
 
 
@@ -85,27 +82,21 @@ class ModelKernel:
 
     def __init__(
         self,
-        config: RunConfig,
-        artifact_path: str | Path | None = None,
+        model: StateSpace,
+        gust: GustField,
+        period_s: float,
         *,
-        parts: Parts | None = None,
+        tail_offset_m: float,
+        washout: HeaveWashout | None = None,
         state_bound: float = 1.0e3,
     ) -> None:
-        self.config = config
-        if artifact_path is not None:
-            self.model = load_substructure(artifact_path)
-            tail_offset = float(self.model.metadata.get("tail_gust_offset_m", 0.0))
-        else:
-            parts = parts or build_parts(config)
-            self.model = substructure_model(config, parts)
-            tail_offset = float(parts.tail.gust_offset_m)
-        self._tail_offset_m = tail_offset
-        # The washout's load correction is the test wing's (config), whatever the artifact.
-        washout = (
-            heave_washout(parts or build_parts(config)) if config.model.heave_washout_s else None
-        )
-        self._stepper = DiscreteStepper(target_model(self.model, config.loop.period_s, washout))
-        self._gust = GustField(config.gust, config.flight.speed_m_s)
+        """``model``: the continuous substructure (:func:`substructure_model`, or an artifact);
+        ``gust``: the gust the model is told of; ``tail_offset_m``: how far behind the wing the
+        tail meets it; ``washout``: the heave washout with the test wing's load correction."""
+        self.model = model
+        self._tail_offset_m = tail_offset_m
+        self._stepper = DiscreteStepper(target_model(self.model, period_s, washout))
+        self._gust = gust
         self._u = np.zeros(len(SUBSTRUCTURE_INPUTS))
         self.target = np.zeros((3, 2))
         self._bound = state_bound

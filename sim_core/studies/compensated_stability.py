@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from sim_core.config.run_config import RunConfig
-from sim_core.loop.compensation.stages import build_compensation
+from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.platform import PlatformConfig
 from sim_core.loop.substructure import target_model
 from sim_core.model.assembly import (
@@ -56,11 +56,12 @@ def _wing(parts: Parts, dt: float) -> tuple[StateSpace, list[int], list[int]]:
 def _blocks(config: RunConfig, parts: Parts, platform: PlatformConfig) -> tuple[Any, FloatArray]:
     """The model side as (A, B_y, C, D_y) from measured kinematics to the target, and K."""
     dt = config.loop.period_s
-    stages = build_compensation(dataclasses.replace(config, platform=platform), parts)
-    k = stages.command.linear_map()
+    build = LoopBuilder(dataclasses.replace(config, platform=platform), parts)
+    k = build.command_stage().linear_map()
     wing, w_in, w_out = _wing(parts, dt)
-    if stages.prediction is not None:
-        air = stages.prediction.aircraft_model
+    prediction = build.prediction()
+    if prediction is not None:
+        air = prediction.aircraft_model
         corr = list(air.input_index(ROOT_LOADS))
         rows = list(air.output_index(KINEMATICS))
         nm, na = wing.n_states, air.n_states

@@ -11,19 +11,16 @@ loop time ``t_k``:
 2. the supervisor steps with that wrench, the setpoint stage's report and the faults the stages
    reported on the previous tick; a changed command reaches the setpoint stage before its step
    (on ROS: the supervisor's per-tick verdict, which the lockstep setpoint publisher waits for);
-3. the model answers the wrench and the measured acceleration with the target (an injected
-   heave target replaces its heave); with the model-side prediction of the run's
-   ``compensation`` (:mod:`sim_core.loop.compensation.prediction`) that stage replaces the model
-   and takes the whole measured state; the synchronisation monitor compares the measured state
-   with the target that aimed at it while the supervisor's command is ``track`` (an out-of-sync
-   platform is a model fault, as on ROS);
-4. the envelope guard answers the target (``None`` when an injected stale target drops it);
-5. the command stage of the compensation (:mod:`sim_core.loop.compensation.command`: inverse of
-   the assumed servo, extrapolation if configured) turns the setpoint into the platform's command
-   (what the setpoint publisher publishes); with the ``adaptive`` scheme its estimator first
-   steps on the previous command against the measured state, frozen unless the guard answered
-   ``OK`` (tracking, no fault: a stop, a brake or a fault freeze the estimates);
-6. the platform stage (:mod:`sim_core.run.platform_stage`: command hold, servo axes, following
+3. the model stage (:mod:`sim_core.hybrid.model_stage`) answers the wrench and the measured
+   state with the target: the model-side prediction of the run's ``compensation`` or the bare
+   model, an injected heave target, the synchronisation watchdog (watching while the
+   supervisor's command is ``track``) and its fault latch (an out-of-sync platform is a model
+   fault, as on ROS);
+4. the setpoint stage (:mod:`sim_core.hybrid.setpoint_stage`) answers the target (none when an
+   injected stale target drops it): the envelope guard, then the command stage of the
+   compensation (inverse of the assumed servo, extrapolation if configured; the adaptive
+   estimator watching the previous command against the measured state);
+5. the platform stage (:mod:`sim_core.run.platform_stage`: command hold, servo axes, following
    error) steps to ``t_(k+1)``.
 
 Faults the stages report reach the supervisor one tick later (on ROS they travel on
@@ -36,24 +33,19 @@ from __future__ import annotations
 import numpy as np
 
 from sim_core.config.run_config import RunConfig
-from sim_core.loop.compensation.monitor import MonitorStatus
-from sim_core.loop.compensation.stages import build_compensation, step_model
-from sim_core.loop.load_source import LoadSourceKernel
-from sim_core.loop.setpoints import SetpointCommand, SetpointConfig
-from sim_core.loop.substructure import ModelKernel
+from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.tick import KernelStatus, Motion, motion
 from sim_core.model.assembly import Parts
-from sim_core.run.faults import FaultInjector
-from sim_core.run.guard import GuardStatus, SetpointGuard
-from sim_core.run.platform_stage import PlatformStage
+from sim_core.run.guard import SetpointGuard
 from sim_core.run.policy import RunPolicy
-from sim_core.run.supervisor import RunSupervisor, TickInput
+from sim_core.run.supervisor import TickInput
 
 OFFLINE_DETAIL = "feedback run, offline clock"
 
 
 class HybridLoop:
-    """The stages and run-policy objects of one hybrid run, stepped per tick (module docstring)."""
+    """The stages and run-policy objects of one hybrid run, stepped per tick (module docstring);
+    every one of them built by :class:`~sim_core.hybrid.builder.LoopBuilder`, as the nodes'."""
 
     def __init__(
         self,
@@ -63,16 +55,14 @@ class HybridLoop:
         *,
         tunnel_parts: Parts | None = None,
     ) -> None:
-        policy = policy or RunPolicy.of(config)
-        dt = config.loop.period_s
-        self.load = LoadSourceKernel(config, tunnel_parts or parts)
-        self.model = ModelKernel(config, parts=parts)
-        self.compensation = build_compensation(config, parts)
-        limits = config.platform.limits()
-        self.guard = SetpointGuard(SetpointConfig(), limits, dt, policy.guard)
-        self.platform = PlatformStage(config.platform, dt, policy.hold, policy.tracking)
-        self.faults = FaultInjector(config.faults, dt)
-        self.supervisor = RunSupervisor(policy.supervisor, self.faults)
+        build = LoopBuilder(config, parts, specimen_parts=tunnel_parts, policy=policy)
+        self.builder = build
+        self.load = build.load_source()
+        self.model = build.model()
+        self.setpoints = build.setpoints()
+        self.platform = build.platform()
+        self.faults = build.faults()
+        self.supervisor = build.supervisor(self.faults)
         self.measured = self.platform.measured
         self.wrench = np.zeros(6)
         """The balance wrench the supervisor and the model see (an injected NaN included)."""
@@ -89,14 +79,17 @@ class HybridLoop:
         self._inp = TickInput()
         self._pending: list[str] = []
         self._verdict = ""
-        self._model_fault = False
-        self.dt = dt
+        self.period_s = build.period_s
         self.first_fault: str | None = None
         self.supervisor.arm(OFFLINE_DETAIL)
         self.supervisor.run(OFFLINE_DETAIL)
 
+    @property
+    def guard(self) -> SetpointGuard:
+        return self.setpoints.guard
+
     def tick(self, t_s: float) -> Motion:
-        """One tick at loop time ``t_s``; returns the setpoint (a buffer reused next tick)."""
+        """One tick at loop time ``t_s``; returns the command (a buffer reused next tick)."""
         measured = self.measured
         wrench, s_load = self.load.step(t_s, measured)
         self.load_wrench = wrench
@@ -104,48 +97,21 @@ class HybridLoop:
         if self.faults.nan_wrench(t_s):
             self.wrench[:] = np.nan
         self._supervise(t_s)
-        prediction = self.compensation.prediction
-        target, s_model = step_model(self.model, prediction, t_s, self.wrench, measured)
+        model = self.model
+        target, s_model = model.step(t_s, (self.wrench, measured))
         self.target[:] = target
-        self._monitor(t_s, measured)
-        heave = self.faults.target_heave(t_s)
-        if heave is not None:
-            self.target[0, 0] = heave
-        dropped = self.faults.target_dropped(t_s)
-        tripped = bool(self.guard.fault)
-        setpoint, s_guard = self.guard.step(t_s, None if dropped else self.target)
-        if s_guard == GuardStatus.TRIPPED and not tripped:  # reported once, as on /diagnostics
+        if model.latched_now:
+            self._pending.append(f"model: {model.fault}")
+        stage = self.setpoints
+        command, _ = stage.step(t_s, (self.target, measured, ""))
+        if stage.tripped_now:  # reported once, as on /diagnostics
             self._pending.append(f"setpoint guard: {self.guard.fault}: braking")
-        command = self._command(t_s, setpoint, measured, s_guard == GuardStatus.OK)
         self.platform.hold.setpoint(command)
         fault = self.platform.fault
-        self.platform.step(t_s + self.dt, 0.0)
+        self.platform.step(t_s + self.period_s, 0.0)
         if self.platform.fault != fault:
             self._pending.append(self.platform.fault)
         self._count(s_load, s_model, t_s)
-        return command
-
-    def _monitor(self, t_s: float, measured: Motion) -> None:
-        monitor = self.compensation.monitor
-        if self._verdict == SetpointCommand.TRACK:
-            monitor.resume()
-        else:  # the loop is open: the platform follows the stop, not the target
-            monitor.pause()
-        _, sync = monitor.step(t_s, (self.target, measured))
-        if sync != MonitorStatus.OK and not self._model_fault:
-            self._model_fault = True
-            self._pending.append(
-                f"model: platform out of sync at t = {t_s:.4f} s ({monitor.reason()})"
-            )
-
-    def _command(self, t_s: float, setpoint: Motion, measured: Motion, closed: bool) -> Motion:
-        """The command stage; the adaptive estimator (if any) first watches the last command
-        against this measurement, frozen unless the guard tracks without a fault."""
-        stage = self.compensation.command
-        stage.observe(t_s, measured, closed=closed)
-        command, s_comp = stage.step(t_s, setpoint)
-        if s_comp:
-            self.statuses["compensation"] += 1
         return command
 
     def _supervise(self, t_s: float) -> None:
@@ -157,18 +123,14 @@ class HybridLoop:
         verdict, _ = self.supervisor.step(t_s, inp)
         if verdict != self._verdict:
             self._verdict = verdict
-            self.guard.command(verdict)
+            self.setpoints.command(verdict)
+            self.model.command(verdict)
 
     def _count(self, s_load: KernelStatus, s_model: KernelStatus, t_s: float) -> None:
         for key, status in (("load_source", s_load), ("model", s_model)):
             if status:
                 self.statuses[key] += 1
-        if (
-            s_model in (KernelStatus.NONFINITE_INPUT, KernelStatus.DIVERGED)
-            and not self._model_fault
-        ):
-            self._model_fault = True
-            self._pending.append(f"model: {s_model.name} at t = {t_s:.4f} s")
+        self.statuses["compensation"] = self.setpoints.compensation_counts
         if self.first_fault is None and KernelStatus.DIVERGED in (s_load, s_model):
             self.first_fault = f"model diverged at t = {t_s:.4f} s"
 

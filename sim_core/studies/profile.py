@@ -163,6 +163,19 @@ class Profile:
         np.add(out, states[index], out=out)
         return self._result
 
+    def sample_ahead(
+        self, t: float, leads_s: tuple[float, float], out: NDArray[np.float64]
+    ) -> None:
+        """Write into ``out`` (3, 2) each axis's sample at ``t`` plus that axis's lead (heave,
+        pitch): a profile played ahead through unequal delays (rows position, velocity,
+        acceleration). One sample when the leads are equal."""
+        lead_h, lead_p = leads_s
+        position, velocity, acceleration = self.sample(t + lead_h)
+        out[0], out[1], out[2] = position, velocity, acceleration
+        if lead_p != lead_h:
+            position, velocity, acceleration = self.sample(t + lead_p)
+            out[0, 1], out[1, 1], out[2, 1] = position[1], velocity[1], acceleration[1]
+
 
 # --- validation ---------------------------------------------------------------------------------
 

@@ -6,19 +6,19 @@ platform setpoint ``s_k`` (both ``(3, 2)``: rows position, velocity, acceleratio
 in m, pitch in rad). The nodes are deterministic functions of these, so, on the same
 :class:`~sim_core.config.run_config.RunConfig`:
 
-- *model*: a fresh :class:`~sim_core.loop.substructure.ModelKernel` stepped with
+- *model*: a fresh model stage (:meth:`~sim_core.hybrid.builder.LoopBuilder.model`, the
+  node's) stepped with
   ``(t_k, (w_k, a_k))``, ``a_k`` the measured acceleration row of ``m_k`` and ``t_k`` counted
   from the first wrench, reproduces ``r_k`` (what :mod:`ros_nodes.model_node` does on each wrench);
   with the config's model-side prediction, that stage replaces the kernel and takes all of
   ``m_k``, as in the node;
-- *setpoints*: a fresh :class:`~sim_core.run.guard.SetpointGuard` stepped with ``r_k``, given the
-  supervisor's mode commands (``track``, ``brake``, ``return_to_neutral``) before the targets
-  they preceded, followed by the config's command stage
-  (:func:`~sim_core.loop.compensation.stages.build_command_stage`, watching ``m_k``), reproduces
-  ``s_k`` (what :mod:`ros_nodes.setpoint_node` does);
+- *setpoints*: a fresh setpoint stage (:meth:`~sim_core.hybrid.builder.LoopBuilder.setpoints`:
+  the envelope guard, then the config's command stage watching ``m_k``) stepped with ``r_k``,
+  given the supervisor's mode commands (``track``, ``brake``, ``return_to_neutral``) before the
+  targets they preceded, reproduces ``s_k`` (what :mod:`ros_nodes.setpoint_node` does);
 - *profile* (feedforward): the motion profile sampled as the profile player samples it, at ``t_k``
   counted from the first measured state and played ahead by the config's lead
-  (:func:`~sim_core.loop.compensation.stages.profile_lead_s`), reproduces ``r_k``.
+  (:meth:`~sim_core.hybrid.builder.LoopBuilder.profile_lead_s`, per axis), reproduces ``r_k``.
 
 Differences are reported per signal (``target_heave_m``, ``setpoint_pitch_rate_rad_s``, ...): the
 largest absolute difference ``max_k |x_k - x_rec,k|`` in the signal's unit and the same divided by
@@ -39,17 +39,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from sim_core.config.run_config import RunConfig
 from sim_core.errors import DataError
-from sim_core.loop.compensation.stages import (
-    build_command_stage,
-    build_compensation,
-    profile_lead_s,
-    step_model,
-)
+from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.setpoints import COMMANDS, SetpointConfig
-from sim_core.loop.substructure import ModelKernel
 from sim_core.loop.tick import KernelStatus
 from sim_core.model.assembly import ACCELERATIONS, MOTION, RATES, Parts
-from sim_core.run.guard import GuardStatus, SetpointGuard
+from sim_core.run.guard import GuardStatus
 from sim_core.studies.profile import Profile
 
 FloatArray = NDArray[np.float64]
@@ -174,12 +168,11 @@ def replay_model(
             f"model replay: expected times (n,), wrench (n, 6), measured (n, 3, 2); got "
             f"{times.shape}, {loads.shape}, {motions.shape}"
         )
-    prediction = build_compensation(config, parts).prediction
-    kernel = ModelKernel(config, artifact_path, parts=parts) if prediction is None else None
+    stage = LoopBuilder(config, parts).model(None if artifact_path is None else str(artifact_path))
     targets = np.empty((n, 3, 2))
     statuses = np.empty(n, dtype=np.int64)
     for k in range(n):
-        target, status = step_model(kernel, prediction, float(times[k]), loads[k], motions[k])
+        target, status = stage.step(float(times[k]), (loads[k], motions[k]))
         targets[k] = target
         statuses[k] = status
     return targets, statuses
@@ -204,13 +197,11 @@ def replay_setpoints(
     the guard the config's and the period the loop's, from ``config``.
     """
     goals = _motion_array(targets, "targets")
-    dt = config.loop.period_s
-    guard = SetpointGuard(
-        setpoint_config or SetpointConfig(), config.platform.limits(), dt, config.guard
-    )
-    stage = build_command_stage(config)
+    build = LoopBuilder(config)
+    dt = build.period_s
+    stage = build.setpoints(setpoint_config)
     states = None if measured is None else _motion_array(measured, "measured")
-    if stage.estimator is not None and states is None:
+    if stage.needs_measured and states is None:
         raise DataError("setpoint replay: the adaptive compensation needs the measured motion")
     pending = sorted(((int(k), i, c) for i, (k, c) in enumerate(commands)))
     for _, _, command in pending:
@@ -222,21 +213,21 @@ def replay_setpoints(
     next_command = 0
     for k in range(n):
         while next_command < len(pending) and pending[next_command][0] <= k:
-            guard.command(pending[next_command][2])
+            stage.command(pending[next_command][2])
             next_command += 1
-        t_s = k * dt
-        setpoint, status = guard.step(t_s, goals[k])
-        if states is not None:
-            stage.observe(t_s, states[k], closed=status == GuardStatus.OK)
-        setpoints[k] = stage.step(t_s, setpoint)[0]
+        watched = None if states is None else states[k]
+        setpoints[k], status = stage.step(k * dt, (goals[k], watched, ""))
         statuses[k] = status
     return setpoints, statuses
 
 
-def replay_profile(profile: Profile, times_s: ArrayLike, lead_s: float = 0.0) -> FloatArray:
+def replay_profile(
+    profile: Profile, times_s: ArrayLike, lead_s: tuple[float, float] = (0.0, 0.0)
+) -> FloatArray:
     """Targets ``(n, 3, 2)`` the profile player publishes at run times ``times_s`` (from the first
-    measured state): the profile sampled at ``start_s + t + lead_s`` (``lead_s``: how far ahead
-    the config's compensation plays it, :func:`profile_lead_s`); after its end the last played
+    measured state): each axis of the profile sampled at ``start_s + t`` plus its lead
+    (``lead_s``, heave and pitch: how far ahead the config's compensation plays it,
+    :meth:`~sim_core.hybrid.builder.LoopBuilder.profile_lead_s`); after its end the last played
     position at rest (the player's behaviour without ``loop``)."""
     times = np.asarray(times_s, dtype=np.float64)
     targets = np.empty((times.shape[0], 3, 2))
@@ -249,8 +240,7 @@ def replay_profile(profile: Profile, times_s: ArrayLike, lead_s: float = 0.0) ->
             playing = False
             hold[0] = motion[0]
         if playing:
-            sample = profile.sample(profile.start_s + float(t_s) + lead_s)
-            motion[0], motion[1], motion[2] = sample
+            profile.sample_ahead(profile.start_s + float(t_s), lead_s, motion)
             target = motion
         targets[k] = target
     return targets
@@ -334,7 +324,7 @@ def replay_run(
         report.replayed["targets"] = replayed
     if profile is not None:
         times = times_s if profile_times_s is None else profile_times_s
-        played = replay_profile(profile, times, profile_lead_s(config))
+        played = replay_profile(profile, times, LoopBuilder(config).profile_lead_s())
         report.differences.update(motion_differences("profile_target", played, goals))
         report.replayed["profile_targets"] = played
     commanded, set_statuses = replay_setpoints(config, goals, measured=measured, commands=commands)

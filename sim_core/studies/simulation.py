@@ -245,17 +245,17 @@ def _run_summary(loop: HybridLoop) -> dict[str, Any]:
 def compensation_summary(config: RunConfig, loop: HybridLoop) -> dict[str, Any]:
     """What compensated the run: scheme, assumed platform, and the adaptive estimates."""
     comp = config.compensation
-    compensation = loop.compensation
-    axes = compensation.assumed.axes()
+    assumed = loop.builder.assumed
+    axes = assumed.axes()
     summary: dict[str, Any] = {
         "enabled": comp.enabled,
         "delay": comp.delay if comp.enabled else "none",
         "servo_inverse": comp.enabled and comp.servo_inverse,
         "assumed_delay_s": [a.delay_s for a in axes],
         "assumed_natural_frequency_hz": [a.natural_frequency_hz for a in axes],
-        "assumed_source": compensation.assumed.source,
+        "assumed_source": assumed.source,
     }
-    monitor = compensation.monitor
+    monitor = loop.model.watchdog
     summary["sync_monitor"] = {
         "tracking_indicator": [float(v) for v in monitor.tracking_indicator],
         "last_window_rms_error": [float(v) for v in monitor.rms_error],
@@ -264,9 +264,10 @@ def compensation_summary(config: RunConfig, loop: HybridLoop) -> dict[str, Any]:
         "energy_lag": [float(v) for v in monitor.energy_lag],
         "reason": monitor.reason() or None,
     }
-    if compensation.estimator is not None:
-        summary["estimated_delay_s"] = [float(d) for d in compensation.estimator.delay_s]
-        summary["estimated_gain"] = [float(g) for g in compensation.estimator.gain]
+    estimator = loop.setpoints.compensator.estimator
+    if estimator is not None:
+        summary["estimated_delay_s"] = [float(d) for d in estimator.delay_s]
+        summary["estimated_gain"] = [float(g) for g in estimator.gain]
     return summary
 
 

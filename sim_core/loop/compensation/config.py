@@ -18,11 +18,6 @@ from sim_core.loop.platform import PlatformConfig
 from sim_core.loop.platform_model import AssumedPlatform, assumed_platform_from_value
 
 
-def assumed_delay_periods(assumed: AssumedPlatform, period_s: float) -> int:
-    """The larger axis delay in whole loop periods (what the model-side prediction uses)."""
-    return max(round(axis.delay_s / period_s) for axis in assumed.axes())
-
-
 @dataclass(frozen=True)
 class CompensationConfig(Validated):
     """Compensation of the transfer system (delay, servo dynamics) in feedback runs."""

@@ -5,8 +5,11 @@ simulation that carries a model of the physical substructure). The model node ke
 
 - the free-flying aircraft of :func:`sim_core.model.assembly.free_flight` (its own model of the
   wing, the rest of the aircraft and the tail), FOH-discretised at the loop period, running
-  ``H = (n + 1) period_s`` ahead of the loop time, with ``n`` the assumed delay in periods (the
-  one period more is the tick's own measure-then-act step, see :mod:`sim_core.loop.tick`); it is
+  ``H = (n + 1) period_s`` ahead of the loop time, with ``n`` the larger axis's assumed delay in
+  periods (the one period more is the tick's own measure-then-act step, see
+  :mod:`sim_core.loop.tick`); an axis whose own delay ``n_a`` is shorter takes the target the
+  model gave ``n - n_a`` ticks earlier, for ``t + (n_a + 1) period_s``, so that each axis arrives
+  on time through its own delay; it is
   driven by the gust at ``t + H`` (the gust a tunnel's gust generator is commanded to make is
   known in advance) and by the load correction below; its root heave and pitch (with rates and
   accelerations) at ``t + H`` are the target, which the platform realises ``H`` later, so the
@@ -32,7 +35,6 @@ import math
 import numpy as np
 
 from sim_core.aero.gusts import GustField
-from sim_core.config.run_config import RunConfig
 from sim_core.errors import ConfigError
 from sim_core.loop.tick import FloatArray, Motion
 from sim_core.model.assembly import (
@@ -44,7 +46,6 @@ from sim_core.model.assembly import (
     ROOT_LOADS,
     WRENCH,
     Parts,
-    build_parts,
     free_flight,
     platform_wing,
 )
@@ -74,27 +75,40 @@ class PredictiveModel:
 
     def __init__(
         self,
-        config: RunConfig,
-        delay_periods: int,
+        parts: Parts,
+        gust: GustField,
+        period_s: float,
+        delay_periods: tuple[int, int],
         *,
-        parts: Parts | None = None,
+        heave_washout_s: float = 0.0,
         state_bound: float = 1.0e3,
     ) -> None:
-        if delay_periods < 0:
-            raise ConfigError(f"assumed delay = {delay_periods} periods: expected >= 0")
-        parts = parts or build_parts(config)
-        dt = config.loop.period_s
-        self.horizon_s = (delay_periods + 1) * dt
+        """``parts``: the model's own wing and aircraft; ``gust``: the gust the tunnel is
+        commanded to make; ``delay_periods``: the assumed delay of each axis (heave, pitch) in
+        loop periods; ``heave_washout_s``: the washout's time constant (0: none)."""
+        delays = tuple(int(d) for d in delay_periods)
+        if len(delays) != 2 or min(delays) < 0:
+            raise ConfigError(f"assumed delay = {delay_periods} periods: expected >= 0 per axis")
+        dt = period_s
+        longest = max(delays)
+        self.delay_periods = delays
+        self.horizon_s = (longest + 1) * dt
+        """How far ahead the aircraft model runs: the larger axis's delay plus one period."""
+        self.horizons_s = tuple((d + 1) * dt for d in delays)
+        """Each axis's horizon (heave, pitch)."""
+        self._lags = [longest - d for d in delays]  # ticks an axis's target waits
+        self._history = np.zeros((max(self._lags) + 1, 3, 2))  # the last targets, a ring
+        self._shifted = np.zeros((3, 2))
         aircraft = free_flight(parts, root_load_inputs=True)
-        if config.model.heave_washout_s > 0:
-            aircraft = wash_out_heave_outputs(aircraft, config.model.heave_washout_s)
+        if heave_washout_s > 0:
+            aircraft = wash_out_heave_outputs(aircraft, heave_washout_s)
         aircraft = discretize(aircraft, dt, method="foh")
         self.aircraft_model = aircraft
         """The discrete aircraft model (inputs: gusts, then the root-load correction)."""
         wing = discretize(platform_wing(parts), dt, method="foh")
         self.wing_model = wing
         """The discrete platform-mounted wing the balance is compared with."""
-        self._gust = GustField(config.gust, config.flight.speed_m_s)
+        self._gust = gust
         self._tail_offset_m = float(parts.tail.gust_offset_m)
         self._bound = state_bound
         n_a, n_s = aircraft.n_states, aircraft.n_states + wing.n_states
@@ -118,7 +132,8 @@ class PredictiveModel:
 
     @property
     def target(self) -> Motion:
-        """The last target (3, 2): a view into a buffer the next step reuses."""
+        """The last target (3, 2) of the aircraft model, ``H`` ahead (both axes): a view into a
+        buffer the next step reuses."""
         return self._targets[self._current]
 
     @property
@@ -139,8 +154,25 @@ class PredictiveModel:
     def reset(self) -> None:
         for z in self._buffers:
             z[:] = 0.0
+        self._history[:] = 0.0
+        self._shifted[:] = 0.0
         self._current = 0
         self._ticks = 0
+
+    def _per_axis(self, target: Motion) -> Motion:
+        """The target of each axis for its own horizon: the model's target of ``lag`` ticks
+        ago for an axis whose delay is ``lag`` periods shorter than the longest (module
+        docstring); the model's own target when both axes have one delay."""
+        history = self._history
+        size = history.shape[0]
+        if size == 1:
+            return target
+        k = self._ticks
+        history[k % size] = target
+        out = self._shifted
+        for axis, lag in enumerate(self._lags):
+            out[:, axis] = history[(k - lag) % size, :, axis]
+        return out
 
     def step(
         self, t_s: float, inp: tuple[FloatArray, Motion]
@@ -159,7 +191,7 @@ class PredictiveModel:
         u = self._input_views[k]
         # a sum of squares is finite only if every term is; an overflow takes the exact check
         if not math.isfinite(u.dot(u)) and not np.isfinite(u).all():
-            return self._targets[k], PredictionStatus.NONFINITE_INPUT
+            return self._repeated(k), PredictionStatus.NONFINITE_INPUT
         np.dot(self._matrix, z, out=self._outs[1 - k])
         x = self._state_views[1 - k]
         # |x|_max <= |x|_2: below the bound squared, every state is finite and within the bound
@@ -169,7 +201,7 @@ class PredictiveModel:
         self._ticks += 1
         if self._ticks % FLUSH_PERIOD == 0:
             flush_tiny(x, self._abs, self._tiny)
-        return self._targets[1 - k], PredictionStatus.OK
+        return self._per_axis(self._targets[1 - k]), PredictionStatus.OK
 
     def _checked(self, k: int) -> tuple[FloatArray, PredictionStatus]:
         """The step of tick ``k``'s buffer computed into the other, its states large or not
@@ -178,15 +210,21 @@ class PredictiveModel:
         z, new = self._buffers[k], self._buffers[1 - k]
         air, wing = self._air, self._wing
         if not np.isfinite(new[wing]).all():
-            return self._targets[k], PredictionStatus.DIVERGED
+            return self._repeated(k), PredictionStatus.DIVERGED
         if not np.isfinite(new[air]).all():
             z[wing] = new[wing]
             z[LOAD_SLOTS] = new[LOAD_SLOTS]
-            return self._targets[k], PredictionStatus.DIVERGED
+            return self._repeated(k), PredictionStatus.DIVERGED
         self._current = 1 - k
+        self._ticks += 1
+        target = self._per_axis(self._targets[1 - k])
         if np.max(np.abs(new[air])) > self._bound:
-            return self._targets[1 - k], PredictionStatus.DIVERGED
-        return self._targets[1 - k], PredictionStatus.OK
+            return target, PredictionStatus.DIVERGED
+        return target, PredictionStatus.OK
+
+    def _repeated(self, k: int) -> Motion:
+        """The last target again (a step that could not be taken)."""
+        return self._targets[k] if self._history.shape[0] == 1 else self._shifted
 
 
 LOAD_SLOTS = slice(len(TARGET), len(TARGET) + len(ROOT_LOADS))

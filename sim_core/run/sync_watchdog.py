@@ -1,8 +1,13 @@
-"""Synchronisation monitor: does the platform follow the loop, and is the loop growing?
+"""The synchronisation watchdog: does the platform follow the loop, and is the loop growing?
+
+The two rules that fault a closed loop that has gone unstable, *out of sync* and *energy
+growth*, beside the other watchdogs of :mod:`sim_core.run.watchdog` and reporting in their shape
+(a latched :class:`~sim_core.run.watchdog.Trip`). It is built for every feedback run, with or
+without compensation (:mod:`sim_core.hybrid.builder`).
 
 Per axis it compares the measured motion at ``t_k`` with the motion the loop wanted at ``t_k``
-(the setpoint of the tick that aimed at ``t_k``: ``lead`` periods earlier, the compensator's
-horizon; one period for the bare loop), and keeps
+(the setpoint of the tick that aimed at ``t_k``: ``lead`` periods earlier, that axis's horizon
+of the compensator; one period for the bare loop), and keeps
 
 - the *tracking indicator* after Mercan and Ricles (2007), the area enclosed by the curve of the
   measured against the wanted position, ``TI = 1/2 sum (x_m dx_w - x_w dx_m)`` (trapezoids): for
@@ -44,9 +49,11 @@ import math
 import numpy as np
 
 from sim_core.loop.tick import FloatArray, Motion
+from sim_core.run.timebase import s_to_ns
+from sim_core.run.watchdog import Trip
 
 
-class MonitorStatus(enum.IntEnum):
+class SyncStatus(enum.IntEnum):
     OK = 0
     OUT_OF_SYNC = 1
     """The tracking error stays large against the motion: the loop is unstable."""
@@ -54,14 +61,17 @@ class MonitorStatus(enum.IntEnum):
     """The platform keeps feeding the loop energy at a large effective lag: a growing loop."""
 
 
-class SyncMonitor:
+class SyncWatchdog:
     """A :class:`sim_core.loop.tick.Stage` with input (setpoint sent at this tick, measured
-    motion at this tick), each (3, 2); output the tracking indicators (2,)."""
+    motion at this tick), each (3, 2); output the tracking indicators (2,).
+
+    ``lead_periods``: per axis (heave, pitch), how many ticks before ``t_k`` the setpoint that
+    aims at ``t_k`` was sent (one number: both axes)."""
 
     def __init__(
         self,
         period_s: float,
-        lead_periods: int,
+        lead_periods: int | tuple[int, int],
         *,
         window_s: float = 0.05,
         ratio: float = 0.2,
@@ -70,11 +80,12 @@ class SyncMonitor:
         energy_ratio: float = 0.25,
         energy_floor: tuple[float, float] = (1e-6, 1e-6),
     ) -> None:
-        if lead_periods < 1:
-            raise ValueError(f"lead_periods = {lead_periods}: expected >= 1")
-        self._lead = self.lead_periods = lead_periods
+        leads = (lead_periods, lead_periods) if isinstance(lead_periods, int) else lead_periods
+        if len(leads) != 2 or min(leads) < 1:
+            raise ValueError(f"lead_periods = {lead_periods}: expected >= 1 per axis")
+        self.lead_periods: tuple[int, int] = (int(leads[0]), int(leads[1]))
         # Python lists and floats: the step is scalar arithmetic (cheaper than numpy's)
-        self._wanted = [[0.0, 0.0] for _ in range(lead_periods)]
+        self._wanted = [[0.0, 0.0] for _ in range(max(self.lead_periods))]
         self._window = max(1, round(window_s / period_s))
         self._ratio, self._n_windows = ratio, n_windows
         self._floor = floor
@@ -101,7 +112,7 @@ class SyncMonitor:
     def reset(self) -> None:
         for wanted in self._wanted:
             wanted[:] = [0.0, 0.0]
-        self._head = 0
+        self._tick = 0
         self.tracking_indicator[:] = 0.0
         self._indicator = [0.0, 0.0]
         self.rms_error[:] = 0.0
@@ -115,13 +126,13 @@ class SyncMonitor:
         self.paused = False
 
     @property
-    def status(self) -> MonitorStatus:
+    def status(self) -> SyncStatus:
         """The larger latched status (``OK`` if none)."""
         if self.energy_growth_at_s is not None:
-            return MonitorStatus.ENERGY_GROWTH
+            return SyncStatus.ENERGY_GROWTH
         if self.out_of_sync_at_s is not None:
-            return MonitorStatus.OUT_OF_SYNC
-        return MonitorStatus.OK
+            return SyncStatus.OUT_OF_SYNC
+        return SyncStatus.OK
 
     @property
     def fault_at_s(self) -> float | None:
@@ -137,6 +148,16 @@ class SyncMonitor:
             return f"tracking error beyond {100 * self._ratio:g} % of the motion"
         lag = math.degrees(math.asin(min(self._energy_ratio, 1.0)))
         return f"energy growth: the platform feeding the loop energy at a lag beyond {lag:.1f} deg"
+
+    @property
+    def trip(self) -> Trip | None:
+        """The first rule that latched, in the watchdogs' shape (``None``: neither)."""
+        at_s = self.fault_at_s
+        if at_s is None:
+            return None
+        rule = "out_of_sync" if at_s == self.out_of_sync_at_s else "energy_growth"
+        detail = f"out of sync with the model ({self.reason()}): the loop is unstable"
+        return Trip(rule, "platform", detail, s_to_ns(at_s))
 
     def values(self) -> dict[str, float]:
         """The tracking indicator, RMS tracking error and energy lag per axis, named with their
@@ -176,14 +197,17 @@ class SyncMonitor:
                 row[:] = [0.0, 0.0]
         self._ticks[:] = [0] * len(self._ticks)
 
-    def step(self, t_s: float, inp: tuple[Motion, Motion]) -> tuple[FloatArray, MonitorStatus]:
+    def step(self, t_s: float, inp: tuple[Motion, Motion]) -> tuple[FloatArray, SyncStatus]:
         setpoint, measured = inp
         if self.paused:
             return self.tracking_indicator, self.status
-        # the setpoint sent lead ticks ago aimed at this instant
-        self._head = (self._head + 1) % self._lead
-        slot = self._wanted[self._head]
-        wanted = slot[0], slot[1]  # written lead ticks ago
+        # the setpoint sent lead ticks ago aimed at this instant (a ring of the last setpoints)
+        self._tick = n = self._tick + 1
+        history = self._wanted
+        size = len(history)
+        lead_h, lead_p = self.lead_periods
+        wanted = history[(n - lead_h) % size][0], history[(n - lead_p) % size][1]
+        slot = history[n % size]
         slot[0], slot[1] = setpoint.item(0), setpoint.item(1)
         now = measured.item(0), measured.item(1)
         if not math.isfinite(wanted[0] + wanted[1] + now[0] + now[1]):

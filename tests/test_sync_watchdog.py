@@ -9,14 +9,14 @@ import math
 import numpy as np
 import pytest
 
-from sim_core.loop.compensation.monitor import MonitorStatus, SyncMonitor
+from sim_core.run.sync_watchdog import SyncStatus, SyncWatchdog
 
 DT, F_HZ, AMPLITUDE = 1e-3, 2.0, 0.01
 
 
-def _run(pause_at_s: float | None, stop_at_s: float = 0.5, end_s: float = 1.5) -> SyncMonitor:
+def _run(pause_at_s: float | None, stop_at_s: float = 0.5, end_s: float = 1.5) -> SyncWatchdog:
     """Target: a 2 Hz sine throughout; platform: follows it exactly, then holds from stop_at_s."""
-    monitor = SyncMonitor(DT, 1)
+    monitor = SyncWatchdog(DT, 1)
     target, measured = np.zeros((3, 2)), np.zeros((3, 2))
     held = 0.0
     for k in range(round(end_s / DT)):
@@ -44,19 +44,19 @@ def test_a_paused_monitor_ignores_the_stop() -> None:
 
 
 def test_resume_starts_fresh_windows_and_watches_again() -> None:
-    monitor = SyncMonitor(DT, 1)
+    monitor = SyncWatchdog(DT, 1)
     target, measured = np.zeros((3, 2)), np.zeros((3, 2))
     target[0] = 0.01  # far from the measured 0: out of sync in 3 windows if watched
     monitor.pause()
     for k in range(500):
-        assert monitor.step(k * DT, (target, measured))[1] == MonitorStatus.OK
+        assert monitor.step(k * DT, (target, measured))[1] == SyncStatus.OK
     monitor.resume()
-    status = MonitorStatus.OK
+    status = SyncStatus.OK
     k = 500
-    while status == MonitorStatus.OK and k < 1000:
+    while status == SyncStatus.OK and k < 1000:
         status = monitor.step(k * DT, (target, measured))[1]
         k += 1
-    assert status == MonitorStatus.OUT_OF_SYNC
+    assert status == SyncStatus.OUT_OF_SYNC
     assert monitor.out_of_sync_at_s == pytest.approx(0.5 + 3 * 0.05 - DT, abs=1.5 * DT)
 
 
@@ -78,10 +78,10 @@ def test_a_stop_mid_gust_ends_done_not_out_of_sync(rig_name: str) -> None:
 
 def _lagging_sine(
     f_hz: float, lag_deg: float, seconds: float = 0.6, nan_ticks: tuple[int, ...] = ()
-) -> SyncMonitor:
+) -> SyncWatchdog:
     """The platform follows a sine of ``f_hz`` lagging by ``lag_deg``, on the heave axis; at
     ``nan_ticks`` the measured state is NaN."""
-    monitor = SyncMonitor(DT, 1)
+    monitor = SyncWatchdog(DT, 1)
     setpoint, measured = np.zeros((3, 2)), np.zeros((3, 2))
     w, phi = 2 * math.pi * f_hz, math.radians(lag_deg)
     for k in range(round(seconds / DT)):  # the setpoint of tick k is wanted at t_(k+1)
@@ -121,11 +121,11 @@ def test_energy_growth_latches_beyond_the_lag_of_its_ratio(lag_deg: float, grows
     monitor = _lagging_sine(10.0, lag_deg)
     if grows:
         assert monitor.energy_growth_at_s == pytest.approx(0.15 - DT, abs=1.5 * DT)
-        assert monitor.status == MonitorStatus.ENERGY_GROWTH
+        assert monitor.status == SyncStatus.ENERGY_GROWTH
     else:
         assert monitor.energy_growth_at_s is None
         assert monitor.out_of_sync_at_s is None
-        assert monitor.status == MonitorStatus.OK
+        assert monitor.status == SyncStatus.OK
 
 
 def test_a_leading_platform_feeds_no_energy() -> None:
@@ -135,7 +135,7 @@ def test_a_leading_platform_feeds_no_energy() -> None:
 
 
 def test_values_name_each_axis_of_the_three_figures() -> None:
-    monitor = SyncMonitor(DT, 1)
+    monitor = SyncWatchdog(DT, 1)
     monitor.tracking_indicator[:] = (1.0, 2.0)
     monitor.rms_error[:] = (3.0, 4.0)
     monitor.energy_lag[:] = (5.0, 6.0)

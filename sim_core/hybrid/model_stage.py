@@ -1,0 +1,120 @@
+"""The model stage: wrench and measured motion in, heave/pitch target out, with its rules.
+
+Stage 3 of :mod:`sim_core.loop.tick` as the model node and the offline loop both step it, tick
+``k`` at run time ``t_k``:
+
+1. the model: the model-side prediction
+   (:class:`~sim_core.loop.compensation.prediction.PredictiveModel`) when the run's compensation
+   has one (it takes the whole measured motion), else the bare numerical substructure
+   (:class:`~sim_core.loop.substructure.ModelKernel`) on the measured accelerations;
+2. an injected heave target (:class:`~sim_core.run.faults.FaultInjector`) replaces this tick's
+   heave;
+3. the synchronisation watchdog (:mod:`sim_core.run.sync_watchdog`) compares the measured motion
+   with the target that aimed at it, while the supervisor's command is ``track`` (:meth:`command`);
+4. the first fault is latched, in this precedence within a tick: a diverged model, a non-finite
+   input, then the platform out of sync. The latched :attr:`fault` is what the node puts on
+   ``/diagnostics`` (ERROR) and the offline loop hands to the supervisor, prefixed ``model: ``.
+"""
+
+from __future__ import annotations
+
+from sim_core.loop.compensation.prediction import PredictiveModel
+from sim_core.loop.setpoints import SetpointCommand
+from sim_core.loop.substructure import ModelKernel
+from sim_core.loop.tick import FloatArray, KernelStatus, Motion, motion
+from sim_core.run.faults import FaultInjector
+from sim_core.run.sync_watchdog import SyncStatus, SyncWatchdog
+from sim_core.run.timebase import s_to_ns
+from sim_core.run.watchdog import DivergenceWatchdog
+
+SUBJECT = "model"
+
+
+class ModelStage:
+    """Wrench (6,) and measured motion (3, 2) in, target (3, 2) out (module docstring); a
+    :class:`~sim_core.loop.tick.Stage` whose status is the model's :class:`KernelStatus`."""
+
+    def __init__(
+        self,
+        kernel: ModelKernel | PredictiveModel,
+        watchdog: SyncWatchdog,
+        faults: FaultInjector,
+        divergence: DivergenceWatchdog,
+    ) -> None:
+        self.kernel = kernel
+        self.watchdog = watchdog
+        self.faults = faults
+        self.divergence = divergence
+        self._injected = motion()
+        self.fault = ""
+        """The first fault latched (empty: none), in words."""
+        self.fault_at_s: float | None = None
+        self.latched_now = False
+        """Whether the last step latched :attr:`fault`."""
+        self.counts = {status.name: 0 for status in KernelStatus}
+        self.steps = 0
+
+    def reset(self) -> None:
+        self.kernel.reset()
+        self.watchdog.reset()
+        self.divergence.reset()
+        self.fault, self.fault_at_s, self.latched_now = "", None, False
+        self.counts = dict.fromkeys(self.counts, 0)
+        self.steps = 0
+
+    @property
+    def state(self) -> FloatArray:
+        """The model's state (the aircraft model's, with the prediction)."""
+        return self.kernel.state
+
+    def command(self, verdict: str) -> None:
+        """The supervisor's command: the watchdog watches only while the loop tracks."""
+        if verdict == SetpointCommand.TRACK:
+            self.watchdog.resume()
+        else:  # the loop is open: the platform follows the stop, not the target
+            self.watchdog.pause()
+
+    def step(self, t_s: float, inp: tuple[FloatArray, Motion]) -> tuple[Motion, KernelStatus]:
+        wrench, measured = inp
+        kernel = self.kernel
+        if isinstance(kernel, ModelKernel):
+            target, status = kernel.step(t_s, (wrench, measured[2]))
+        else:
+            target, predicted = kernel.step(t_s, (wrench, measured))
+            status = KernelStatus(int(predicted))
+        heave = self.faults.target_heave(t_s)
+        if heave is not None:  # fault injection: this tick's heave target replaced
+            self._injected[:] = target
+            self._injected[0, 0] = heave
+            target = self._injected
+        _, sync = self.watchdog.step(t_s, (target, measured))
+        self.steps += 1
+        self.counts[status.name] += 1
+        self.latched_now = False
+        if status == KernelStatus.DIVERGED:
+            trip = self.divergence.check(self.kernel.state, s_to_ns(t_s), diverged=True)
+            detail = trip.message if trip else "model diverged"
+            self._latch(t_s, f"{detail}; repeating the last target")
+        elif status == KernelStatus.NONFINITE_INPUT:
+            self._latch(
+                t_s,
+                f"non-finite input (balance wrench or measured acceleration) at t = {t_s:.4f} s;"
+                " repeating the last target",
+            )
+        elif sync != SyncStatus.OK:
+            at_s = self.watchdog.fault_at_s
+            self._latch(
+                t_s,
+                f"platform out of sync with the model from t = {at_s:.3f} s "
+                f"({self.watchdog.reason()}): the loop is unstable",
+            )
+        return target, status
+
+    def _latch(self, t_s: float, message: str) -> None:
+        if self.fault:
+            return
+        self.fault, self.fault_at_s, self.latched_now = message, t_s, True
+
+    def values(self) -> dict[str, float]:
+        """The watchdog's figures (tracking indicator, RMS error, energy lag per axis)."""
+        return self.watchdog.values()
