@@ -30,6 +30,7 @@ from ros_nodes import base, names, wire_io
 from ros_nodes.tunables import Tunables
 from sim_core.config.run_config import RunConfig
 from sim_core.errors import HybridTunnelError
+from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.load_source import LoadSourceKernel
 from sim_core.loop.tick import KernelStatus
 from sim_core.run.faults import FaultInjector
@@ -115,11 +116,11 @@ class LoadSource(LifecycleNode):
     def _make_kernel(self, config: RunConfig) -> LoadSourceKernel:
         if self._kernel is not None and _kernel_inputs(config) == _kernel_inputs(self._config):
             return self._kernel
-        return LoadSourceKernel(config)
+        return LoopBuilder(config).load_source()
 
     def _build(self, config: RunConfig, kernel: LoadSourceKernel | None = None) -> None:
         """The kernel and the fault injection of ``config``."""
-        self._kernel = kernel if kernel is not None else LoadSourceKernel(config)
+        self._kernel = kernel if kernel is not None else LoopBuilder(config).load_source()
         self._config = config
         self._faults = FaultInjector(config.faults, config.loop.period_s)
 
