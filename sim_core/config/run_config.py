@@ -27,6 +27,7 @@ from sim_core.loop.compensation.config import CompensationConfig, resolve_assume
 from sim_core.loop.platform import PlatformConfig, platform_config_from_mapping
 from sim_core.model.aircraft import AircraftConfig, helmbold_lift_slope
 from sim_core.run.faults import FaultInjection
+from sim_core.run.fidelity import FidelityConfig
 from sim_core.run.guard import GuardConfig
 from sim_core.run.hold import HoldConfig
 from sim_core.run.policy import OverrunConfig, TrackingConfig
@@ -151,6 +152,9 @@ class RunConfig(Validated):
         OverrunConfig(), description="the realtime platform's loop-timing watchdog"
     )
     lockstep: LockstepConfig = param(LockstepConfig(), description="the lockstep clock")
+    fidelity: FidelityConfig = param(
+        FidelityConfig(), description="the tolerance on the run's own estimated error"
+    )
     faults: FaultInjection = param(
         FaultInjection(), description="faults injected at a loop time (drills, tests; off)"
     )

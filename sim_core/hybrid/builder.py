@@ -39,9 +39,19 @@ from sim_core.loop.load_source import LoadSourceKernel
 from sim_core.loop.platform_model import AssumedPlatform
 from sim_core.loop.setpoints import SetpointConfig
 from sim_core.loop.substructure import ModelKernel, load_substructure, substructure_model
-from sim_core.model.assembly import Parts, build_parts
+from sim_core.model.assembly import (
+    ACCELERATIONS,
+    MOTION,
+    RATES,
+    ROOT_LOADS,
+    Parts,
+    build_parts,
+    platform_wing,
+)
+from sim_core.model.statespace import discretize
 from sim_core.model.washout import heave_washout
 from sim_core.run.faults import FaultInjector
+from sim_core.run.fidelity import FidelityEstimator, FidelityPorts
 from sim_core.run.guard import SetpointGuard
 from sim_core.run.platform_stage import PlatformStage
 from sim_core.run.policy import RunPolicy
@@ -169,12 +179,41 @@ class LoopBuilder:
         """The synchronisation watchdog of the closed loop (built with compensation or not)."""
         return SyncWatchdog(self.period_s, self.lead_periods())
 
+    def fidelity(self, prediction: PredictiveModel | None) -> FidelityEstimator:
+        """The run's fidelity estimator, on the model's own wing (and the prediction's aircraft
+        model when there is one)."""
+        kinematics = (*MOTION, *RATES, *ACCELERATIONS)
+        if prediction is not None:
+            wing, aircraft = prediction.wing_model, prediction.aircraft_model
+            horizon = max(prediction.delay_periods) + 1
+            loads = tuple(aircraft.input_index(ROOT_LOADS))
+            rows = tuple(aircraft.output_index(kinematics))
+        else:
+            wing = discretize(platform_wing(self.parts), self.period_s, method="foh")
+            aircraft, horizon, loads, rows = None, 1, (), ()
+        ports = FidelityPorts(
+            wing_motion=tuple(wing.input_index(kinematics)),
+            wing_moment=wing.output_index(("moment_x_nm",))[0],
+            aircraft_loads=loads,
+            aircraft_motion=rows,
+        )
+        return FidelityEstimator(
+            self.config.fidelity,
+            wing,
+            aircraft,
+            ports,
+            lead_periods=self.lead_periods(),
+            horizon_periods=horizon,
+        )
+
     def model(self, artifact_path: str | None = None, *, subject: str = "model") -> ModelStage:
         """The model stage: the prediction (or the bare kernel), the injected heave target, the
-        synchronisation watchdog and the fault latch."""
-        kernel = self.prediction() or self.model_kernel(artifact_path)
+        synchronisation watchdog, the fidelity estimator and the fault latch."""
+        prediction = self.prediction()
+        kernel = prediction or self.model_kernel(artifact_path)
         divergence = DivergenceWatchdog(subject, self.config.model.state_bound)
-        return ModelStage(kernel, self.sync_watchdog(), self.faults(), divergence)
+        fidelity = self.fidelity(prediction)
+        return ModelStage(kernel, self.sync_watchdog(), self.faults(), divergence, fidelity)
 
     def command_stage(self) -> CommandCompensator:
         """The command stage of ``compensation``, with its adaptive estimator (started from the

@@ -11,9 +11,13 @@ Stage 3 of :mod:`sim_core.loop.tick` as the model node and the offline loop both
    heave;
 3. the synchronisation watchdog (:mod:`sim_core.run.sync_watchdog`) compares the measured motion
    with the target that aimed at it, while the supervisor's command is ``track`` (:meth:`command`);
-4. the first fault is latched, in this precedence within a tick: a diverged model, a non-finite
-   input, then the platform out of sync. The latched :attr:`fault` is what the node puts on
-   ``/diagnostics`` (ERROR) and the offline loop hands to the supervisor, prefixed ``model: ``.
+4. the run's fidelity estimator (:mod:`sim_core.run.fidelity`) updates its estimate of the
+   result's error from the target, the measured motion and wrench and the prediction's load
+   correction;
+5. the first fault is latched, in this precedence within a tick: a diverged model, a non-finite
+   input, the platform out of sync, then the estimated error beyond the fault bound. The
+   latched :attr:`fault` is what the node puts on ``/diagnostics`` (ERROR) and the offline loop
+   hands to the supervisor, prefixed ``model: ``.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from sim_core.loop.setpoints import SetpointCommand
 from sim_core.loop.substructure import ModelKernel
 from sim_core.loop.tick import FloatArray, KernelStatus, Motion, motion
 from sim_core.run.faults import FaultInjector
+from sim_core.run.fidelity import FidelityEstimator
 from sim_core.run.sync_watchdog import SyncStatus, SyncWatchdog
 from sim_core.run.timebase import s_to_ns
 from sim_core.run.watchdog import DivergenceWatchdog
@@ -40,8 +45,10 @@ class ModelStage:
         watchdog: SyncWatchdog,
         faults: FaultInjector,
         divergence: DivergenceWatchdog,
+        fidelity: FidelityEstimator | None = None,
     ) -> None:
         self.kernel = kernel
+        self.fidelity = fidelity
         self.watchdog = watchdog
         self.faults = faults
         self.divergence = divergence
@@ -58,6 +65,8 @@ class ModelStage:
         self.kernel.reset()
         self.watchdog.reset()
         self.divergence.reset()
+        if self.fidelity is not None:
+            self.fidelity.reset()
         self.fault, self.fault_at_s, self.latched_now = "", None, False
         self.counts = dict.fromkeys(self.counts, 0)
         self.steps = 0
@@ -88,6 +97,10 @@ class ModelStage:
             self._injected[0, 0] = heave
             target = self._injected
         _, sync = self.watchdog.step(t_s, (target, measured))
+        unfaithful = False
+        if self.fidelity is not None:
+            correction = None if isinstance(kernel, ModelKernel) else kernel.load_correction
+            _, unfaithful = self.fidelity.step(t_s, (target, measured, wrench, correction))
         self.steps += 1
         self.counts[status.name] += 1
         self.latched_now = False
@@ -108,6 +121,9 @@ class ModelStage:
                 f"platform out of sync with the model from t = {at_s:.3f} s "
                 f"({self.watchdog.reason()}): the loop is unstable",
             )
+        elif unfaithful:
+            trip = self.fidelity.trip if self.fidelity is not None else None
+            self._latch(t_s, trip.detail if trip else "estimated error beyond the fault bound")
         return target, status
 
     def _latch(self, t_s: float, message: str) -> None:
@@ -115,6 +131,10 @@ class ModelStage:
             return
         self.fault, self.fault_at_s, self.latched_now = message, t_s, True
 
-    def values(self) -> dict[str, float]:
-        """The watchdog's figures (tracking indicator, RMS error, energy lag per axis)."""
-        return self.watchdog.values()
+    def values(self) -> dict[str, object]:
+        """The watchdog's figures (tracking indicator, RMS error, energy lag per axis) and the
+        fidelity estimates."""
+        values: dict[str, object] = dict(self.watchdog.values())
+        if self.fidelity is not None:
+            values.update(self.fidelity.values())
+        return values

@@ -220,6 +220,8 @@ def simulate_hybrid(
     summary = hybrid_summary(times, rec, reference, dt=config.loop.period_s)
     summary.update(_run_summary(loop))
     summary["compensation"] = compensation_summary(config, loop)
+    if loop.model.fidelity is not None:
+        summary["fidelity"] = loop.model.fidelity.summary()
     return RunResult("hybrid", times, rec, summary)
 
 

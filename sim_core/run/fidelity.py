@@ -1,0 +1,273 @@
+"""The run's own fidelity: how far its result is from the specimen's free flight, estimated from
+what a real rig has (commanded, target and measured motion, measured loads), never from the
+free-flight reference.
+
+A hybrid run differs from the free flight of the wing in the tunnel (the specimen) by two errors
+at the interface, to first order in each (the loop's feedback of these errors is neglected):
+
+- the **tracking error** ``e(t) = w(t) - m(t)``: the motion the loop wanted at ``t`` (the target
+  sent ``lead`` ticks before, per axis: position, velocity and acceleration) against the motion
+  the platform measured at ``t``; a delay or a servo the compensator does not know, or unequal
+  axes it treats alike, show here;
+- with the model-side prediction, the **correction error** ``c(t)``: the prediction runs the
+  aircraft model ``H`` ahead on the load correction ``dW`` measured ``H`` earlier
+  (:mod:`sim_core.loop.compensation.prediction`); the specimen's free flight needs the correction
+  of the same instant. The difference ``eps(tau) = dW(tau - H) - dW(tau)`` drives a copy of the
+  aircraft model (its root-load inputs), whose heave/pitch outputs are ``c``. A specimen unlike
+  its model, on a slow rig, shows here.
+
+The hybrid motion is then ``m - x_s = c - e`` and the root loads, through the model's
+platform-mounted wing ``W`` (motion in, wrench out), ``M_x - M_x,s = W[c - e]``. The estimates
+are normalised peak errors, as the figures against free flight
+(:func:`sim_core.studies.metrics.compare`): ``max |dM_x| / max |M_x - M_x(0)|`` over the run,
+and the same for heave and pitch against the measured motion. Every axis and figure is updated
+each tick; the **verdict** compares the root moment's estimate with the run's tolerance
+(``fidelity.tolerance``), and the detector latches a fault once the estimate exceeds ``fidelity.fault_bound`` while the root moment has grown beyond
+``fidelity.moment_floor_nm`` (so the start of a run, with nothing yet to compare, cannot trip it).
+
+Besides, per axis, the **frequency evaluation index** of the measured against the wanted motion
+(after Christenson, Dyke et al.'s assessment measures of hybrid simulation): the least-squares
+amplitude ``A = <m w> / <w w>`` and the equivalent delay ``tau = -<m w'> / <w' w'>`` (for
+``m(t) = A w(t - tau)`` with small ``tau``, ``m ~ A w - A tau w'``), and the tracking indicator's
+energy lag of :mod:`sim_core.run.sync_watchdog` give the rig's own view of its timing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim_core.config.schema import Validated, param
+from sim_core.loop.tick import FloatArray, Motion
+from sim_core.model.statespace import DiscreteStepper, StateSpace
+from sim_core.run.timebase import s_to_ns
+from sim_core.run.watchdog import Trip
+
+MOMENT_X = 3
+"""Where the root bending moment sits in a balance wrench ``[Fx, Fy, Fz, Mx, My, Mz]``."""
+
+
+@dataclass(frozen=True)
+class FidelityConfig(Validated):
+    """The run's tolerance on its own estimated error (:mod:`sim_core.run.fidelity`)."""
+
+    tolerance: float = param(
+        0.05,
+        description="the largest estimated normalised peak error of the root moment a run "
+        "accepts; beyond it a run that ends done is flagged out of tolerance (exit 7)",
+        gt=0,
+    )
+    fault_bound: float = param(
+        1.0,
+        description="estimated root-moment error at which the model stage faults the run "
+        "(the loop is too far from free flight to go on)",
+        gt=0,
+    )
+    moment_floor_nm: float = param(
+        0.05,
+        description="the root moment must have moved by this much before the fault bound "
+        "applies (nothing to compare before)",
+        unit="N m",
+        ge=0,
+    )
+
+
+@dataclass(frozen=True)
+class FidelityPorts:
+    """Where the estimator's signals enter and leave the models it steps (indices)."""
+
+    wing_motion: tuple[int, ...]
+    """The platform wing's inputs of the flattened motion (rows pos, vel, acc x heave, pitch)."""
+    wing_moment: int
+    """The platform wing's output of the root bending moment."""
+    aircraft_loads: tuple[int, ...] = ()
+    """The aircraft model's root-load inputs (F_z, M_y)."""
+    aircraft_motion: tuple[int, ...] = ()
+    """The aircraft model's outputs of the flattened target motion."""
+
+
+class FidelityEstimator:
+    """Target sent at ``t_k`` (3, 2), measured motion at ``t_k`` (3, 2), measured wrench (6,) and
+    the prediction's load correction (2,) in; the estimated normalised errors (module docstring).
+
+    ``wing``: the model's platform-mounted wing, discrete at the loop period (inputs
+    the flattened motion at ``ports.wing_motion``, output ``moment_x_nm`` at ``ports.wing_moment``);
+    ``aircraft``: the prediction's discrete aircraft model (the root-load inputs at
+    ``ports.aircraft_loads``, the flattened target at ``ports.aircraft_motion``) or ``None`` (no
+    prediction, no correction error); ``lead_periods``: per axis, how many ticks before ``t_k``
+    the target that aims at ``t_k`` is sent; ``horizon_periods``: how far ahead the aircraft
+    model runs.
+    """
+
+    def __init__(
+        self,
+        config: FidelityConfig,
+        wing: StateSpace,
+        aircraft: StateSpace | None,
+        ports: FidelityPorts,
+        *,
+        lead_periods: tuple[int, int],
+        horizon_periods: int,
+    ) -> None:
+        self.config = config
+        self._wing = DiscreteStepper(wing)
+        self._wing_in = np.zeros(len(wing.input_names))  # the gust input stays 0: the error's
+        self._kin = list(ports.wing_motion)
+        self._mx = ports.wing_moment
+        self._aircraft = None if aircraft is None else DiscreteStepper(aircraft)
+        self._air_in = np.zeros(0 if aircraft is None else len(aircraft.input_names))
+        self._loads = list(ports.aircraft_loads)
+        self._air_rows = list(ports.aircraft_motion)
+        self.lead_periods = lead_periods
+        self._targets = np.zeros((max(lead_periods) + 1, 3, 2))
+        self._corrections = np.zeros((horizon_periods + 1, 2))
+        self._mx_index = MOMENT_X
+        self.reset()
+
+    def reset(self) -> None:
+        self._wing.reset()
+        if self._aircraft is not None:
+            self._aircraft.reset()
+        self._targets[:] = 0.0
+        self._corrections[:] = 0.0
+        self._k = 0
+        self._mx0: float | None = None
+        self.peak_moment_nm = 0.0
+        self.peak_moment_error_nm = 0.0
+        self.peak_motion = np.zeros(2)
+        self.peak_motion_error = np.zeros(2)
+        self.correction_peak = np.zeros(2)
+        # frequency evaluation index sums per axis: <m w>, <w w>, <m w'>, <w' w'>
+        self._sums = np.zeros((4, 2))
+        self._previous_wanted = np.zeros(2)
+        self.fault_at_s: float | None = None
+        self.error_motion = np.zeros(6)
+
+    def step(
+        self, t_s: float, inp: tuple[Motion, Motion, FloatArray, FloatArray | None]
+    ) -> tuple[float, bool]:
+        """One tick; the estimated root-moment error and whether the fault bound latched."""
+        target, measured, wrench, correction = inp
+        k = self._k = self._k + 1
+        size = self._targets.shape[0]
+        lead_h, lead_p = self.lead_periods
+        wanted = np.empty((3, 2))
+        wanted[:, 0] = self._targets[(k - lead_h) % size, :, 0]
+        wanted[:, 1] = self._targets[(k - lead_p) % size, :, 1]
+        self._targets[k % size] = target
+        if not (np.isfinite(measured).all() and np.isfinite(wrench).all()):
+            return self.root_moment, self.fault_at_s is not None
+        # the motion error: the correction's (c) minus the tracking error (e)
+        error = (measured - wanted).reshape(-1)  # -e, rows pos/vel/acc x axes, flattened
+        if self._aircraft is not None and correction is not None:
+            history = self._corrections
+            n = history.shape[0]
+            stale = history[(k - (n - 1)) % n].copy()  # dW of H ago
+            history[k % n] = correction
+            self._air_in[self._loads] = stale - correction
+            self._aircraft.step(self._air_in)
+            error = error + self._aircraft.output[self._air_rows]
+            np.maximum(self.correction_peak, np.abs(correction), out=self.correction_peak)
+        self.error_motion[:] = error
+        self._wing_in[self._kin] = error
+        self._wing.step(self._wing_in)
+        d_mx = float(self._wing.output[self._mx])
+        mx = float(wrench[self._mx_index])
+        if self._mx0 is None:
+            self._mx0 = mx
+        self.peak_moment_nm = max(self.peak_moment_nm, abs(mx - self._mx0))
+        self.peak_moment_error_nm = max(self.peak_moment_error_nm, abs(d_mx))
+        np.maximum(self.peak_motion, np.abs(measured[0]), out=self.peak_motion)
+        np.maximum(self.peak_motion_error, np.abs(error[:2]), out=self.peak_motion_error)
+        self._frequency_index(wanted, measured)
+        estimate = self.root_moment
+        if (
+            self.fault_at_s is None
+            and self.peak_moment_nm > self.config.moment_floor_nm
+            and estimate > self.config.fault_bound
+        ):
+            self.fault_at_s = t_s
+        return estimate, self.fault_at_s is not None
+
+    def _frequency_index(self, wanted: Motion, measured: Motion) -> None:
+        w, m, dw = wanted[0], measured[0], wanted[1]  # position and the wanted velocity
+        sums = self._sums
+        sums[0] += m * w
+        sums[1] += w * w
+        sums[2] += m * dw
+        sums[3] += dw * dw
+
+    # --- the figures --------------------------------------------------------------------------
+
+    @property
+    def root_moment(self) -> float:
+        """Estimated normalised peak error of the root bending moment (0 before any moment)."""
+        if self.peak_moment_nm <= 0.0:
+            return 0.0
+        return self.peak_moment_error_nm / self.peak_moment_nm
+
+    def motion(self) -> FloatArray:
+        """Estimated normalised peak errors of heave and pitch."""
+        out = np.zeros(2)
+        moving = self.peak_motion > 0.0
+        out[moving] = self.peak_motion_error[moving] / self.peak_motion[moving]
+        return out
+
+    def amplitude(self) -> FloatArray:
+        """Per axis, the least-squares amplitude ratio of measured against wanted motion."""
+        sums = self._sums
+        return np.divide(sums[0], sums[1], out=np.ones(2), where=sums[1] > 0.0)
+
+    def delay_s(self) -> FloatArray:
+        """Per axis, the equivalent delay of measured against wanted motion, s (positive: late)."""
+        sums = self._sums
+        return np.divide(-sums[2], sums[3], out=np.zeros(2), where=sums[3] > 0.0)
+
+    def within_tolerance(self) -> bool:
+        return self.root_moment <= self.config.tolerance
+
+    @property
+    def trip(self) -> Trip | None:
+        """The fault bound's latch, in the watchdogs' shape."""
+        if self.fault_at_s is None:
+            return None
+        detail = (
+            f"estimated root-moment error {100 * self.root_moment:.1f} % beyond the fault bound "
+            f"{100 * self.config.fault_bound:g} %: the loop is too far from free flight"
+        )
+        return Trip("fidelity", "run", detail, s_to_ns(self.fault_at_s))
+
+    def values(self) -> dict[str, object]:
+        """The figures as /diagnostics, the bag and the summary carry them."""
+        heave, pitch = self.motion()
+        amp, delay = self.amplitude(), self.delay_s()
+        verdict = "within tolerance" if self.within_tolerance() else "OUT OF TOLERANCE"
+        return {
+            "fidelity_root_moment_pct": round(100 * self.root_moment, 3),
+            "fidelity_heave_pct": round(100 * float(heave), 3),
+            "fidelity_pitch_pct": round(100 * float(pitch), 3),
+            "fidelity_tolerance_pct": round(100 * self.config.tolerance, 3),
+            "fidelity_verdict": verdict,
+            "fidelity_delay_heave_ms": round(1e3 * float(delay[0]), 3),
+            "fidelity_delay_pitch_ms": round(1e3 * float(delay[1]), 3),
+            "fidelity_amplitude_heave": round(float(amp[0]), 4),
+            "fidelity_amplitude_pitch": round(float(amp[1]), 4),
+        }
+
+    def summary(self) -> dict[str, object]:
+        """The ``fidelity`` section of a run summary."""
+        heave, pitch = self.motion()
+        return {
+            "estimated_error": {
+                "moment_x_nm": self.root_moment,
+                "heave_m": float(heave),
+                "pitch_rad": float(pitch),
+            },
+            "tolerance": self.config.tolerance,
+            "within_tolerance": self.within_tolerance(),
+            "equivalent_delay_s": [float(d) for d in self.delay_s()],
+            "amplitude_ratio": [float(a) for a in self.amplitude()],
+            "fault_bound": self.config.fault_bound,
+            "faulted_at_s": self.fault_at_s,
+        }
