@@ -22,8 +22,9 @@ are normalised peak errors, as the figures against free flight
 (:func:`sim_core.studies.metrics.compare`): ``max |dM_x| / max |M_x - M_x(0)|`` over the run,
 and the same for heave and pitch against the measured motion. Every axis and figure is updated
 each tick; the **verdict** compares the root moment's estimate with the run's tolerance
-(``fidelity.tolerance``), and the detector latches a fault once the estimate exceeds ``fidelity.fault_bound`` while the root moment has grown beyond
-``fidelity.moment_floor_nm`` (so the start of a run, with nothing yet to compare, cannot trip it).
+(``fidelity.tolerance``), and the detector latches a fault once the estimate exceeds
+``fidelity.fault_bound`` while the root moment has grown beyond ``fidelity.moment_floor_nm`` (so
+the start of a run, with nothing yet to compare, cannot trip it).
 
 Besides, per axis, the **frequency evaluation index** of the measured against the wanted motion
 (after Christenson, Dyke et al.'s assessment measures of hybrid simulation): the least-squares
