@@ -46,7 +46,9 @@ profile for feedforward playback (docs/motion_profile.md).
               the delay compensation (docs/compensation.md) and the delay margins. As `run`
               does, it first refuses (exit 2) a gust whose free-flight response needs more than
               the platform's envelope; a run that faults (the model diverged, the supervisor
-              ended in fault) exits 1;
+              ended in fault) exits 1; it prints the run's own fidelity estimate (from what a
+              rig measures) beside the true error, and a run whose estimate is beyond
+              fidelity.tolerance (default 5 %) is flagged OUT OF TOLERANCE and exits 7;
   margin      stability and root-moment error over platform delay x servo bandwidth, the
               compensator told them (or --model-error wrong), the tunnel's wing as built:
               margin.json and margin.png."""
@@ -179,7 +181,46 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=2))
     else:
         print(format_summary(result.kind, summary, out))
-    return 1 if fault_of(summary) else 0
+    if fault_of(summary):
+        return 1
+    return OUT_OF_TOLERANCE if out_of_tolerance(summary) else 0
+
+
+OUT_OF_TOLERANCE = 7
+"""Exit code of a run that ended without a fault but whose estimated error (its own fidelity,
+:mod:`sim_core.run.fidelity`) is beyond the run's tolerance."""
+
+
+def out_of_tolerance(summary: dict[str, Any]) -> bool:
+    """Whether the run's own fidelity estimate is beyond its tolerance."""
+    fidelity = summary.get("fidelity")
+    return bool(fidelity) and not fidelity["within_tolerance"]
+
+
+def fidelity_lines(s: dict[str, Any]) -> list[str]:
+    """The run's own fidelity estimate beside the true error against free flight (when known)."""
+    f = s.get("fidelity")
+    if not f:
+        return []
+    est = f["estimated_error"]
+    verdict = "within" if f["within_tolerance"] else "OUT OF"
+    lines = [
+        f"  fidelity (the run's own estimate): root moment {100 * est['moment_x_nm']:.2f} %, "
+        f"heave {100 * est['heave_m']:.2f} %, pitch {100 * est['pitch_rad']:.2f} %: {verdict} "
+        f"tolerance {100 * f['tolerance']:g} %"
+    ]
+    true = s.get("vs_freeflight_moment_x_nm")
+    if true:
+        lines.append(
+            f"    true error against the specimen's free flight: root moment "
+            f"{100 * true['normalized_peak_error']:.2f} %"
+        )
+    delay, amplitude = f["equivalent_delay_s"], f["amplitude_ratio"]
+    lines.append(
+        f"    measured against wanted motion: equivalent delay heave {1e3 * delay[0]:.2f} ms, "
+        f"pitch {1e3 * delay[1]:.2f} ms; amplitude {amplitude[0]:.3f}, {amplitude[1]:.3f}"
+    )
+    return lines
 
 
 def compensated_margins(config: RunConfig) -> dict[str, Any]:
@@ -272,6 +313,13 @@ def format_summary(kind: str, s: dict[str, Any], out: Path) -> str:
     lines = [f"simulate {kind}: {s['duration_s']:g} s at {s['speed_m_s']:g} m/s, {s['gust']} gust"]
     if fault_of(s):
         lines.append(f"  FAULT: {fault_of(s)} (the figures below are of a faulted run)")
+    elif out_of_tolerance(s):
+        est = 100 * s["fidelity"]["estimated_error"]["moment_x_nm"]
+        lines.append(
+            f"  OUT OF TOLERANCE: the run's own estimate of its root-moment error is {est:.1f} %,"
+            f" beyond the tolerance of {100 * s['fidelity']['tolerance']:g} % (exit 7)"
+        )
+    lines += fidelity_lines(s)
     lines += _peak_lines(s)
     lines += _tracking_lines(s)
     lines += _loop_lines(s)

@@ -27,10 +27,10 @@ each tick; the **verdict** compares the root moment's estimate with the run's to
 the start of a run, with nothing yet to compare, cannot trip it).
 
 Besides, per axis, the **frequency evaluation index** of the measured against the wanted motion
-(after Christenson, Dyke et al.'s assessment measures of hybrid simulation): the least-squares
-amplitude ``A = <m w> / <w w>`` and the equivalent delay ``tau = -<m w'> / <w' w'>`` (for
-``m(t) = A w(t - tau)`` with small ``tau``, ``m ~ A w - A tau w'``), and the tracking indicator's
-energy lag of :mod:`sim_core.run.sync_watchdog` give the rig's own view of its timing.
+(after Christenson, Dyke et al.'s assessment measures of hybrid simulation): for
+``m(t) = A w(t - tau)`` with small ``tau``, ``m ~ A w - A tau w'``, so the least-squares fit of
+``m`` on ``(w, w')`` over the run gives the amplitude ``A`` and the equivalent delay ``tau``
+(positive: the platform late), the rig's own view of its timing.
 """
 
 from __future__ import annotations
@@ -139,8 +139,8 @@ class FidelityEstimator:
         self.peak_motion = np.zeros(2)
         self.peak_motion_error = np.zeros(2)
         self.correction_peak = np.zeros(2)
-        # frequency evaluation index sums per axis: <m w>, <w w>, <m w'>, <w' w'>
-        self._sums = np.zeros((4, 2))
+        # frequency evaluation index sums per axis: <w w>, <w w'>, <w' w'>, <m w>, <m w'>
+        self._sums = np.zeros((5, 2))
         self._previous_wanted = np.zeros(2)
         self.fault_at_s: float | None = None
         self.error_motion = np.zeros(6)
@@ -194,10 +194,11 @@ class FidelityEstimator:
     def _frequency_index(self, wanted: Motion, measured: Motion) -> None:
         w, m, dw = wanted[0], measured[0], wanted[1]  # position and the wanted velocity
         sums = self._sums
-        sums[0] += m * w
-        sums[1] += w * w
-        sums[2] += m * dw
-        sums[3] += dw * dw
+        sums[0] += w * w
+        sums[1] += w * dw
+        sums[2] += dw * dw
+        sums[3] += m * w
+        sums[4] += m * dw
 
     # --- the figures --------------------------------------------------------------------------
 
@@ -215,15 +216,24 @@ class FidelityEstimator:
         out[moving] = self.peak_motion_error[moving] / self.peak_motion[moving]
         return out
 
+    def _fit(self) -> tuple[FloatArray, FloatArray]:
+        """Per axis ``(A, -A tau)`` of the least-squares fit of ``m`` on ``(w, w')``."""
+        ww, wd, dd, mw, md = self._sums
+        det = ww * dd - wd * wd
+        ok = det > 1e-12 * np.maximum(ww * dd, 1e-300)
+        a = np.divide(mw * dd - md * wd, det, out=np.ones(2), where=ok)
+        b = np.divide(ww * md - wd * mw, det, out=np.zeros(2), where=ok)
+        return a, b
+
     def amplitude(self) -> FloatArray:
-        """Per axis, the least-squares amplitude ratio of measured against wanted motion."""
-        sums = self._sums
-        return np.divide(sums[0], sums[1], out=np.ones(2), where=sums[1] > 0.0)
+        """Per axis, the amplitude ratio ``A`` of measured against wanted motion."""
+        return self._fit()[0]
 
     def delay_s(self) -> FloatArray:
-        """Per axis, the equivalent delay of measured against wanted motion, s (positive: late)."""
-        sums = self._sums
-        return np.divide(-sums[2], sums[3], out=np.zeros(2), where=sums[3] > 0.0)
+        """Per axis, the equivalent delay ``tau`` of measured against wanted motion, s
+        (positive: the platform late)."""
+        a, b = self._fit()
+        return np.divide(-b, a, out=np.zeros(2), where=a != 0.0)
 
     def within_tolerance(self) -> bool:
         return self.root_moment <= self.config.tolerance
