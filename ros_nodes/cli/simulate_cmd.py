@@ -16,7 +16,12 @@ from ros_nodes.cli.common import (
     write_json,
 )
 from ros_nodes.cli.simulate_margin import add_options as add_margin_options
-from ros_nodes.cli.simulate_margin import format_margin, margin_beyond_scan, run_margin
+from ros_nodes.cli.simulate_margin import (
+    format_margin,
+    margin_beyond_scan,
+    regions_text,
+    run_margin,
+)
 from sim_core import __version__
 from sim_core.aero.gusts import GUST_KINDS
 from sim_core.config.run_config import RunConfig, run_config_text, with_changes
@@ -47,9 +52,11 @@ profile for feedforward playback (docs/motion_profile.md).
               does, it first refuses (exit 2) a gust whose free-flight response needs more than
               the platform's envelope; a run that faults (the model diverged, the supervisor
               ended in fault) exits 1;
-  margin      stability and root-moment error over platform delay x servo bandwidth, the
-              compensator told them (or --model-error wrong), the tunnel's wing as built:
-              margin.json and margin.png."""
+  margin      stability and root-moment error over a delay the compensator is not told, on
+              heave, pitch or both, times the specimen's mismatch (--specimen-stiffness), the
+              compensator told the rig (or --model-error wrong): the stable regions and the
+              largest unknown delay within --tolerance (direct runs, bisection to
+              --resolution-ms); margin.json and margin.png."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -184,7 +191,8 @@ def run(args: argparse.Namespace) -> int:
 
 def compensated_margins(config: RunConfig) -> dict[str, Any]:
     """Delay margins of the loop as configured (the tunnel's wing as built), the delay known to
-    the compensator and unknown, scanned to 50 ms."""
+    the compensator and unknown, scanned to 50 ms (total delay, both axes), with the stable
+    regions of each scan."""
     tunnel = tunnel_parts(config)
     margins = {}
     for kind in ("known", "unknown"):
@@ -193,6 +201,7 @@ def compensated_margins(config: RunConfig) -> dict[str, Any]:
         )
         margins[f"{kind}_delay_s"] = m["delay_margin_s"]
         margins[f"{kind}_stable_over_scan"] = m["stable_over_scan"]
+        margins[f"{kind}_stable_regions_s"] = m["stable_regions_s"]
     margins["scan_max_s"] = 0.05
     return margins
 
@@ -376,4 +385,10 @@ def _loop_lines(s: dict[str, Any]) -> list[str]:
             else:
                 text = f"{value:g} ms"
             lines.append(f"  delay margin with this compensation, {which} delay: {text}")
+            regions = margin.get(f"{which}_stable_regions_s")
+            if regions is not None and (len(regions) != 1 or regions[0][0] > 0):
+                lines.append(
+                    f"    stable regions, {which} delay: "
+                    + regions_text(regions, margin["scan_max_s"])
+                )
     return lines

@@ -1,4 +1,5 @@
-"""``hybrid-tunnel simulate margin``: stability and root-moment error over delay x bandwidth."""
+"""``hybrid-tunnel simulate margin``: stability and root-moment error over a delay the
+compensator is not told, per axis, times the specimen's mismatch (sim_core.studies.margin_map)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,11 @@ from typing import Any
 
 from ros_nodes.cli.common import progress_bar, write_json
 from sim_core.config.run_config import RunConfig
-from sim_core.studies.margin_map import margin_map
+from sim_core.model.assembly import Parts
+from sim_core.studies.compensation_table import tunnel_parts
+from sim_core.studies.margin_map import DEFAULT_TOLERANCE, margin_map, stiffer
+
+AXES_CHOICES = ("both", "heave", "pitch")
 
 
 def _floats(text: str) -> list[float]:
@@ -21,35 +26,97 @@ def _floats(text: str) -> list[float]:
     return values
 
 
+def _axes(text: str) -> list[str]:
+    values = [v.strip() for v in text.split(",") if v.strip()]
+    bad = [v for v in values if v not in AXES_CHOICES]
+    if not values or bad:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected a comma-separated subset of {', '.join(AXES_CHOICES)}"
+        )
+    return values
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number > 0")
+    return value
+
+
 def add_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--delays-ms",
+        "--extra-delays-ms",
         type=_floats,
-        default=[0.0, 5.0, 10.0, 15.0, 20.0, 30.0],
-        help="margin: total platform delays, ms, comma-separated (whole loop periods)",
+        default=[0.0, 1.0, 2.0, 3.0, 5.0, 8.0, 11.0, 15.0, 20.0],
+        help="margin: unknown extra delays (added to the rig's, not told to the compensator), "
+        "ms, comma-separated (whole loop periods)",
     )
     parser.add_argument(
-        "--bandwidths-hz",
+        "--axes",
+        type=_axes,
+        default=list(AXES_CHOICES),
+        help="margin: which axes the extra delay is on: comma-separated of both, heave, pitch "
+        "(default all three, each scanned on its own)",
+    )
+    parser.add_argument(
+        "--specimen-stiffness",
         type=_floats,
-        default=[8.0, 12.0, 20.0, 40.0],
-        help="margin: servo natural frequencies, Hz, comma-separated",
+        default=[1.0],
+        help="margin: the specimen's mismatch axis: factors on the tunnel wing's bending and "
+        "torsional stiffness, comma-separated (default 1: the wing as built alone)",
     )
     parser.add_argument(
         "--model-error",
         type=float,
         default=0.0,
-        help="margin: the compensator's delay and bandwidth are (1 - this) times the true "
-        "ones, e.g. 0.3 (default 0: told the truth)",
+        help="margin: the compensator's delay and natural frequency are (1 - this) times the "
+        "ones it is told, e.g. 0.3 (default 0: told the rig's values)",
+    )
+    parser.add_argument(
+        "--tolerance",
+        type=_positive,
+        default=DEFAULT_TOLERANCE,
+        help="margin: root-moment normalised peak error a run must stay within (default 0.05)",
+    )
+    parser.add_argument(
+        "--resolution-ms",
+        type=_positive,
+        default=0.5,
+        help="margin: resolution of the largest unknown delay within the tolerance, ms "
+        "(default 0.5; its runs take a loop period that divides it)",
+    )
+    parser.add_argument(
+        "--max-extra-delay-ms",
+        type=_positive,
+        default=30.0,
+        help="margin: end of the stability scan and of the error margin's search, ms",
     )
 
 
+def specimens(config: RunConfig, factors: list[float], tunnel: Parts | None = None) -> dict:
+    """The specimens of the map: ``tunnel`` (default the wing as built) with its stiffness times
+    each factor (1: itself)."""
+    base = tunnel or tunnel_parts(config)
+    out = {}
+    for factor in factors:
+        parts = base if factor == 1.0 else stiffer(base, factor)
+        out[parts.config.wing.name] = parts
+    return out
+
+
 def run_margin(config: RunConfig, args: argparse.Namespace, out: Path) -> dict[str, Any]:
-    delays = [d / 1000.0 for d in args.delays_ms]
     data = margin_map(
         config,
-        delays,
-        args.bandwidths_hz,
+        [d / 1000.0 for d in args.extra_delays_ms],
+        specimens=specimens(config, args.specimen_stiffness),
+        axes=args.axes,
         model_error=args.model_error,
+        tolerance=args.tolerance,
+        resolution_s=args.resolution_ms / 1000.0,
+        max_extra_delay_s=args.max_extra_delay_ms / 1000.0,
         progress=progress_bar("margin map"),
     )
     files = [out / "margin.json"]
@@ -60,6 +127,10 @@ def run_margin(config: RunConfig, args: argparse.Namespace, out: Path) -> dict[s
     return data
 
 
+def _label(case: dict[str, Any]) -> str:
+    return f"{case['specimen']}, {case['axes']}"
+
+
 def write_margin_plot(data: dict[str, Any], path: Path) -> Path:
     import matplotlib
 
@@ -67,23 +138,26 @@ def write_margin_plot(data: dict[str, Any], path: Path) -> Path:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    error = np.array(data["root_moment_normalized_peak_error"], dtype=float) * 100
-    stable = np.array(data["stable"], dtype=bool)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    shown = np.clip(error, 0, 100)
+    cases = data["cases"]
+    error = np.array([c["root_moment_normalized_peak_error"] for c in cases], dtype=float) * 100
+    stable = np.array([c["stable"] for c in cases], dtype=bool)
+    fig, ax = plt.subplots(figsize=(8, 1.2 + 0.5 * len(cases)))
+    shown = np.clip(np.nan_to_num(error, posinf=100), 0, 100)
     image = ax.imshow(shown, origin="lower", aspect="auto", cmap="viridis_r", vmin=0, vmax=20)
     for i in range(error.shape[0]):
         for j in range(error.shape[1]):
             text = f"{error[i, j]:.1f}%" if stable[i, j] else "unstable"
-            ax.text(j, i, text, ha="center", va="center", fontsize=8, color="k")
-    ax.set_xticks(range(len(data["bandwidth_hz"])), [f"{b:g}" for b in data["bandwidth_hz"]])
-    ax.set_yticks(range(len(data["delay_s"])), [f"{1000 * d:g}" for d in data["delay_s"]])
-    ax.set_xlabel("servo natural frequency [Hz]")
-    ax.set_ylabel("total platform delay [ms]")
-    fig.colorbar(image, ax=ax, label="root bending moment peak error [%] (clipped at 20)")
+            if stable[i, j] and not np.isfinite(error[i, j]):
+                text = "fault"
+            ax.text(j, i, text, ha="center", va="center", fontsize=7, color="k")
+    ax.set_xticks(
+        range(len(data["extra_delay_s"])), [f"{1000 * d:g}" for d in data["extra_delay_s"]]
+    )
+    ax.set_yticks(range(len(cases)), [_label(c) for c in cases], fontsize=7)
+    ax.set_xlabel("unknown extra delay [ms]")
+    fig.colorbar(image, ax=ax, label="root moment peak error [%] (clipped at 20)")
     ax.set_title(
-        f"compensation {data['compensation']}, model error {100 * data['model_error']:g} %, "
-        f"tunnel wing: as built",
+        f"compensation {data['compensation']}, model error {100 * data['model_error']:g} %",
         fontsize=9,
     )
     fig.tight_layout()
@@ -97,24 +171,59 @@ def margin_beyond_scan(scan_max_s: float) -> str:
     return f"beyond {1000 * scan_max_s:g} ms (the scan's end)"
 
 
+def regions_text(regions: list[list[float]], scan_max_s: float) -> str:
+    """Stable regions as ``0-4, 35-37 ms``; 'none' when the loop is unstable everywhere."""
+    if not regions:
+        return f"none up to {1000 * scan_max_s:g} ms (unstable at every delay scanned)"
+    parts = [f"{1000 * lo:g}-{1000 * hi:g}" for lo, hi in regions]
+    end = " (stable to the scan's end)" if regions[-1][1] >= scan_max_s - 1e-12 else ""
+    return ", ".join(parts) + " ms" + end
+
+
+def error_margin_text(margin: dict[str, Any]) -> str:
+    largest = margin["largest_unknown_delay_s"]
+    tol = f"{100 * margin['tolerance']:g} %"
+    if largest is None:
+        return f"none: the error is beyond {tol} without any extra delay"
+    if not margin["within_scan"]:
+        return f"within {tol} up to the scan's end, {1000 * margin['scan_max_s']:g} ms"
+    return (
+        f"{1000 * largest:g} ms within {tol} (beyond it from "
+        f"{1000 * margin['exceeded_from_s']:g} ms; runs at {1000 * margin['loop_period_s']:g} "
+        "ms period)"
+    )
+
+
 def format_margin(data: dict[str, Any], out: Path) -> str:
+    told = ", ".join(
+        f"{axis} {1000 * d:g} ms"
+        for axis, d in zip(("heave", "pitch"), data["assumed_delay_s"], strict=True)
+    )
     lines = [
         f"simulate margin: compensation {data['compensation']}, model error "
-        f"{100 * data['model_error']:g} %, tunnel wing {data['tunnel_wing']}",
-        "  root bending moment peak error (%, 'unstable' where the linear loop grows):",
-        "  delay ms \\ f_n Hz " + "".join(f"{b:>10g}" for b in data["bandwidth_hz"]),
+        f"{100 * data['model_error']:g} %, rig delay "
+        + ", ".join(f"{1000 * d:g}" for d in data["platform_delay_s"])
+        + f" ms, compensator told {told}",
+        "  root bending moment peak error (%) over the unknown extra delay "
+        "('unstable' where the linear loop grows, 'fault' where the run faulted):",
+        "  specimen, axes \\ extra ms " + "".join(f"{1000 * d:>9g}" for d in data["extra_delay_s"]),
     ]
-    for delay, row, ok in zip(
-        data["delay_s"], data["root_moment_normalized_peak_error"], data["stable"], strict=True
-    ):
+    for case in data["cases"]:
         cells = "".join(
-            f"{100 * e:>10.2f}" if s else f"{'unstable':>10s}" for e, s in zip(row, ok, strict=True)
+            f"{'unstable':>9s}"
+            if not s
+            else f"{'fault':>9s}"
+            if e == float("inf")
+            else f"{100 * e:>9.2f}"
+            for e, s in zip(case["root_moment_normalized_peak_error"], case["stable"], strict=True)
         )
-        lines.append(f"  {1000 * delay:>17g}" + cells)
-    scan = 1000 * data["margin_scan_max_s"]
-    for kind in ("known", "unknown"):
-        margin = 1000 * data[f"delay_margin_{kind}_s"]
-        text = margin_beyond_scan(scan / 1000) if margin >= scan else f"{margin:g} ms"
-        lines.append(f"  delay margin, {kind} delay: {text}")
+        lines.append(f"  {_label(case)}\n  {'':>26s}" + cells)
+    for case in data["cases"]:
+        lines.append(f"  {_label(case)}:")
+        lines.append(
+            "    stable for extra delays "
+            + regions_text(case["stable_regions_s"], data["scan_max_s"])
+        )
+        lines.append("    largest unknown delay: " + error_margin_text(case["error_margin"]))
     lines.append(f"  outputs in {out}/")
     return "\n".join(lines)

@@ -311,12 +311,14 @@ def with_delays(platform: PlatformConfig, delays_s: Sequence[float | None]) -> P
     """The platform with each axis's pure delay set (heave, pitch; None keeps an axis's). A
     delay below an axis's ``delay_variation_s`` takes the variation down with it (the delay
     stays >= 0): the linearised loop uses the mean delay and no variation."""
-    servos = []
-    for servo, delay in zip(platform.servos(), delays_s, strict=True):
-        if delay is not None:
-            variation = min(servo.delay_variation_s, delay)
-            servo = dataclasses.replace(servo, delay_s=delay, delay_variation_s=variation)
-        servos.append(servo)
+    servos = [
+        servo
+        if delay is None
+        else dataclasses.replace(
+            servo, delay_s=delay, delay_variation_s=min(servo.delay_variation_s, delay)
+        )
+        for servo, delay in zip(platform.servos(), delays_s, strict=True)
+    ]
     return dataclasses.replace(platform, heave_servo=servos[0], pitch_servo=servos[1])
 
 
@@ -383,8 +385,11 @@ def delay_scan(
     tunnel_parts: Parts | None = None,
     max_delay_s: float = 0.1,
     coarse_step_s: float = 0.005,
+    extra: bool = False,
 ) -> dict[str, Any]:
-    """Stability over the total delay of ``axes`` (the other axis keeps the config's delay):
+    """Stability over the total delay of ``axes`` (the other axis keeps the config's delay),
+    or with ``extra`` over the delay added to the configured one (every delay reported is then
+    the extra delay):
     a coarse scan every ``coarse_step_s`` from 0 to ``max_delay_s``, then bisection in whole
     periods between every two neighbours that differ (a stable or unstable stretch narrower
     than the coarse step between two neighbours that agree is not seen). Returns the radii
@@ -396,10 +401,11 @@ def delay_scan(
     step = max(1, round(coarse_step_s / dt))
     checked: dict[int, float] = {}
     scanned = AXIS_SETS[axes]
+    base = [s.delay_s if extra else 0.0 for s in config.platform.servos()]
 
     def radius(periods: int) -> float:
         if periods not in checked:
-            delays = [periods * dt if i in scanned else None for i in range(2)]
+            delays = [base[i] + periods * dt if i in scanned else None for i in range(2)]
             checked[periods] = spectral_radius(
                 config, parts, delays, known=known, tunnel_parts=tunnel_parts
             )
@@ -411,10 +417,11 @@ def delay_scan(
     last = round(max_delay_s / dt)
     scan = sorted({*range(0, last, step), last})
     states = [stable(n) for n in scan]
-    for low, high, s_low, s_high in zip(scan, scan[1:], states, states[1:], strict=False):
-        while s_low != s_high and high - low > 1:  # find the boundary between low and high
+    for i in range(len(scan) - 1):
+        low, high = scan[i], scan[i + 1]
+        while states[i] != states[i + 1] and high - low > 1:  # the boundary between them
             mid = (low + high) // 2
-            if stable(mid) == s_low:
+            if stable(mid) == states[i]:
                 low = mid
             else:
                 high = mid
@@ -425,6 +432,7 @@ def delay_scan(
     return {
         "axes": axes,
         "known_delay": known,
+        "extra_delay": extra,
         "delay_s": [n * dt for n in periods],
         "spectral_radius": [checked[n] for n in periods],
         "stable_regions_s": [[lo * dt, hi * dt] for lo, hi in regions],

@@ -1,92 +1,253 @@
-"""Stability and root-moment error of the hybrid loop over platform delay x servo bandwidth.
+"""Stability and root-moment error of the hybrid loop over a delay the compensator is not told.
 
-Each cell is the run config's platform with both axes' pure delay and servo natural frequency
-set, the compensator told them (times ``1 - model_error``: a wrong model), and the simulated
-tunnel's wing as built (:func:`sim_core.studies.compensation_table.wing_as_built`), so the
-model-side prediction never sees its own wing. Per cell: the spectral radius of the linearised
-loop (:mod:`sim_core.studies.compensated_stability`) and the normalised peak error of the root
-bending moment of an offline run against the free flight of the wing as built.
+The run config's rig, plus an *unknown* extra transport delay on heave, on pitch or on both
+(the other axis as configured); the compensator keeps what it is told (the config's assumed
+platform, times ``1 - model_error`` in delay and natural frequency: a wrong model); the
+simulated tunnel's wing is a *specimen* that differs from the model's (``tunnel_parts``: the
+wing as built by default, :func:`sim_core.studies.compensation_table.wing_as_built`; several
+specimens give the mismatch axis of the map). Per specimen and axes:
+
+- per extra delay of the grid: the spectral radius of the linearised loop
+  (:mod:`sim_core.studies.compensated_stability`) and the normalised peak error of the root
+  bending moment of an offline run (:func:`sim_core.studies.simulation.simulate_hybrid`)
+  against the free flight of that specimen;
+- the stable regions over the extra delay (a wrong model or specimen makes them more than one
+  interval), from the linearised loop in whole periods;
+- the *error margin*: the largest extra delay whose run keeps the root-moment error within the
+  tolerance, from direct runs, scanned every ``coarse_step_s`` and refined by bisection to
+  ``resolution_s``. The runs of this search take a loop period that makes ``resolution_s`` a
+  whole number of periods (the platform's delay is whole periods; half the default 1 ms period
+  for the default 0.5 ms): the margin is that of the run config at that period. A run that
+  faults counts as beyond the tolerance.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+import math
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from sim_core.config.run_config import RunConfig
-from sim_core.loop.platform import PlatformConfig
+from sim_core.config.run_config import RunConfig, with_changes
 from sim_core.loop.platform_model import AssumedPlatform
-from sim_core.model.assembly import build_parts
+from sim_core.model.assembly import Parts, build_parts
 from sim_core.studies.compensated_stability import (
+    AXIS_SETS,
     GROWTH_TOLERANCE,
-    delay_margin,
+    Axes,
+    delay_scan,
     spectral_radius,
+    with_delays,
 )
-from sim_core.studies.compensation_table import tunnel_parts
-from sim_core.studies.simulation import simulate_freeflight, simulate_hybrid
+from sim_core.studies.compensation_table import tunnel_parts as wing_as_built_parts
+from sim_core.studies.simulation import RunResult, simulate_freeflight, simulate_hybrid
 
 Progress = Callable[[int, int], None]
+DEFAULT_TOLERANCE = 0.05
+"""Root-moment normalised peak error within which a run is trusted (the issue's 5 %)."""
 
 
-def platform_cell(platform: PlatformConfig, delay_s: float, bandwidth_hz: float) -> PlatformConfig:
-    """``platform`` with both axes' delay and natural frequency set (an ideal axis stays
-    ideal and takes only the delay)."""
-    servos = [
-        dataclasses.replace(s, delay_s=delay_s)
-        if s.model == "ideal"
-        else dataclasses.replace(s, delay_s=delay_s, natural_frequency_hz=bandwidth_hz)
-        for s in platform.servos()
+def assumed_platform(config: RunConfig, model_error: float = 0.0) -> AssumedPlatform:
+    """What the compensator is told: the config's assumed platform, its delay and natural
+    frequency times ``1 - model_error`` (0.3: 30 % low)."""
+    assumed = config.compensation.assumed(config.platform)
+    if model_error:
+        factor = 1.0 - model_error
+        assumed = assumed.scaled(delay=factor, natural_frequency=factor)
+    return assumed
+
+
+def with_unknown_delay(
+    config: RunConfig, extra_s: float, axes: Axes, assumed: AssumedPlatform
+) -> RunConfig:
+    """``config`` with ``extra_s`` added to the delay of ``axes``, the compensator told
+    ``assumed`` (which does not follow the extra delay)."""
+    delays = [
+        s.delay_s + extra_s if i in AXIS_SETS[axes] else None
+        for i, s in enumerate(config.platform.servos())
     ]
-    return dataclasses.replace(platform, heave_servo=servos[0], pitch_servo=servos[1])
+    platform = with_delays(config.platform, delays)
+    comp = dataclasses.replace(config.compensation, assumed_platform=assumed)
+    return dataclasses.replace(config, platform=platform, compensation=comp)
+
+
+def root_moment_error(result: RunResult) -> float:
+    """The run's root-moment normalised peak error against its reference; ``inf`` when it
+    faulted (the run cannot be trusted, whatever its error so far)."""
+    if result.summary["fault"]:
+        return math.inf
+    return float(result.summary["vs_freeflight_moment_x_nm"]["normalized_peak_error"])
+
+
+def refined_period(period_s: float, resolution_s: float) -> float:
+    """The loop period ``period_s / k`` (smallest ``k``) of which ``resolution_s`` is a whole
+    number."""
+    for k in range(1, 101):
+        ratio = resolution_s / (period_s / k)
+        if ratio >= 1 - 1e-9 and abs(ratio - round(ratio)) < 1e-6:
+            return period_s / k
+    raise ValueError(
+        f"resolution {resolution_s!r} s: expected a multiple of the loop period "
+        f"{period_s!r} s divided by an integer up to 100"
+    )
+
+
+def error_margin(
+    config: RunConfig,
+    parts: Parts,
+    tunnel: Parts,
+    *,
+    axes: Axes = "both",
+    model_error: float = 0.0,
+    tolerance: float = DEFAULT_TOLERANCE,
+    resolution_s: float = 0.0005,
+    coarse_step_s: float = 0.002,
+    max_extra_s: float = 0.03,
+) -> dict[str, Any]:
+    """The largest unknown extra delay on ``axes`` whose direct run keeps the root-moment error
+    within ``tolerance`` (module docstring): ``largest_unknown_delay_s`` (None when the run
+    without extra delay is beyond it already), ``exceeded_from_s`` (the smallest extra delay
+    checked beyond it, None if none up to ``max_extra_s``), the runs checked and their period."""
+    period = refined_period(config.loop.period_s, resolution_s)
+    if period != config.loop.period_s:
+        config = with_changes(config, loop={"period_s": period}, gust={"sample_period_s": period})
+    assumed = assumed_platform(config, model_error)
+    reference = simulate_freeflight(config, tunnel)
+    checked: dict[int, float] = {}
+
+    def error(periods: int) -> float:
+        if periods not in checked:
+            run = with_unknown_delay(config, periods * period, axes, assumed)
+            result = simulate_hybrid(run, parts, reference=reference, tunnel_parts=tunnel)
+            checked[periods] = root_moment_error(result)
+        return checked[periods]
+
+    step = max(1, round(coarse_step_s / period))
+    fine = max(1, round(resolution_s / period))
+    last = round(max_extra_s / period)
+    scan = sorted({*range(0, last, step), last})
+    high = next((n for n in scan if error(n) > tolerance), None)
+    low: int | None = None
+    if high is None:
+        low = last
+    elif high > 0:
+        low = scan[scan.index(high) - 1]
+        while high - low > fine:  # low within the tolerance, high beyond
+            mid = low + max(fine, (high - low) // (2 * fine) * fine)
+            if error(mid) > tolerance:
+                high = mid
+            else:
+                low = mid
+    return {
+        "axes": axes,
+        "tolerance": tolerance,
+        "largest_unknown_delay_s": None if low is None else low * period,
+        "exceeded_from_s": None if high is None else high * period,
+        "within_scan": high is not None,
+        "scan_max_s": last * period,
+        "resolution_s": fine * period,
+        "loop_period_s": period,
+        "checked": [[n * period, checked[n]] for n in sorted(checked)],
+    }
+
+
+def stiffer(parts: Parts, factor: float) -> Parts:
+    """``parts`` with the wing's bending and torsional stiffness (EI flap and lag, GJ) times
+    ``factor``: a specimen stiffer (``> 1``) or softer than ``parts``'s."""
+    from sim_core.studies.compensation_table import wing_as_built
+
+    wing = wing_as_built(parts.config.wing, bending=factor, torsion=factor, mass=1.0)
+    wing = dataclasses.replace(wing, name=f"{parts.config.wing.name} x{factor:g} stiffness")
+    return build_parts(dataclasses.replace(parts.config, wing=wing))
 
 
 def margin_map(
     config: RunConfig,
-    delays_s: Sequence[float],
-    bandwidths_hz: Sequence[float],
+    extra_delays_s: Sequence[float],
     *,
+    tunnel_parts: Parts | None = None,
+    specimens: Mapping[str, Parts] | None = None,
+    axes: Sequence[Axes] = ("both", "heave", "pitch"),
     model_error: float = 0.0,
+    tolerance: float = DEFAULT_TOLERANCE,
+    resolution_s: float = 0.0005,
+    max_extra_delay_s: float = 0.03,
     progress: Progress | None = None,
 ) -> dict[str, Any]:
-    """The map (module docstring) and the delay margins, known and unknown, of ``config``."""
+    """The map of the module docstring: per specimen (``specimens`` by name; default the one
+    ``tunnel_parts``, the wing as built when None) and per ``axes``, the cells over
+    ``extra_delays_s``, the stable regions and the error margin."""
     parts = build_parts(config)
-    tunnel = tunnel_parts(config)
-    reference = simulate_freeflight(config, tunnel)
-    radius: list[list[float]] = []
-    error: list[list[float | None]] = []
-    total = len(delays_s) * len(bandwidths_hz)
-    for i, delay in enumerate(delays_s):
-        radius.append([])
-        error.append([])
-        for j, bandwidth in enumerate(bandwidths_hz):
-            platform = platform_cell(config.platform, delay, bandwidth)
-            assumed = AssumedPlatform.from_platform(platform)
-            if model_error:
-                assumed = assumed.scaled(delay=1 - model_error, natural_frequency=1 - model_error)
-            comp = dataclasses.replace(config.compensation, assumed_platform=assumed)
-            cell = dataclasses.replace(config, platform=platform, compensation=comp)
-            r = spectral_radius(cell, parts, delay, known=False, tunnel_parts=tunnel)
-            radius[-1].append(r)
-            result = simulate_hybrid(cell, parts, reference=reference, tunnel_parts=tunnel)
-            peak = result.summary["vs_freeflight_moment_x_nm"]["normalized_peak_error"]
-            error[-1].append(peak)
+    if specimens is None:
+        tunnel = tunnel_parts or wing_as_built_parts(config)
+        specimens = {tunnel.config.wing.name: tunnel}
+    assumed = assumed_platform(config, model_error)
+    told = dataclasses.replace(
+        config, compensation=dataclasses.replace(config.compensation, assumed_platform=assumed)
+    )
+    cases: list[dict[str, Any]] = []
+    total = len(specimens) * len(axes) * (len(extra_delays_s) + 1)
+    done = 0
+    for name, specimen in specimens.items():
+        reference = simulate_freeflight(config, specimen)
+        for which in axes:
+            radius, error = [], []
+            for extra in extra_delays_s:
+                run = with_unknown_delay(config, extra, which, assumed)
+                delays = [s.delay_s for s in run.platform.servos()]
+                radius.append(
+                    spectral_radius(told, parts, delays, known=False, tunnel_parts=specimen)
+                )
+                result = simulate_hybrid(run, parts, reference=reference, tunnel_parts=specimen)
+                error.append(root_moment_error(result))
+                done += 1
+                if progress is not None:
+                    progress(done, total)
+            scan = delay_scan(
+                told,
+                parts,
+                axes=which,
+                known=False,
+                tunnel_parts=specimen,
+                max_delay_s=max_extra_delay_s,
+                coarse_step_s=0.005,
+                extra=True,
+            )
+            margin = error_margin(
+                config,
+                parts,
+                specimen,
+                axes=which,
+                model_error=model_error,
+                tolerance=tolerance,
+                resolution_s=resolution_s,
+                max_extra_s=max_extra_delay_s,
+            )
+            done += 1
             if progress is not None:
-                progress(i * len(bandwidths_hz) + j + 1, total)
-    margins = {
-        kind: delay_margin(config, parts, known=kind == "known", tunnel_parts=tunnel)
-        for kind in ("known", "unknown")
-    }
+                progress(done, total)
+            cases.append(
+                {
+                    "specimen": name,
+                    "axes": which,
+                    "spectral_radius": radius,
+                    "stable": [r <= 1.0 + GROWTH_TOLERANCE for r in radius],
+                    "root_moment_normalized_peak_error": error,
+                    "stable_regions_s": scan["stable_regions_s"],
+                    "stable_over_scan": scan["stable_over_scan"],
+                    "error_margin": margin,
+                }
+            )
     return {
-        "delay_s": list(delays_s),
-        "bandwidth_hz": list(bandwidths_hz),
+        "extra_delay_s": list(extra_delays_s),
+        "axes": list(axes),
+        "specimens": list(specimens),
         "model_error": model_error,
+        "tolerance": tolerance,
         "compensation": config.compensation.delay if config.compensation.enabled else "none",
-        "spectral_radius": radius,
-        "stable": [[r <= 1.0 + GROWTH_TOLERANCE for r in row] for row in radius],
-        "root_moment_normalized_peak_error": error,
-        "delay_margin_known_s": margins["known"]["delay_margin_s"],
-        "delay_margin_unknown_s": margins["unknown"]["delay_margin_s"],
-        "margin_scan_max_s": margins["known"]["delay_s"][-1],
-        "tunnel_wing": tunnel.config.wing.name,
+        "platform_delay_s": [s.delay_s for s in config.platform.servos()],
+        "assumed_delay_s": [a.delay_s for a in assumed.axes()],
+        "assumed_natural_frequency_hz": [a.natural_frequency_hz for a in assumed.axes()],
+        "scan_max_s": max_extra_delay_s,
+        "cases": cases,
     }
