@@ -126,10 +126,10 @@ def test_simulate_hybrid_with_a_varying_delay_writes_its_summary_and_margins(tmp
     """It exited 2 after the loop: the margin scan set the delay to 0 below the variation."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
     out = tmp_path / "out"
-    args = ["hybrid", "--config", str(_varying_config(tmp_path)), "--duration", "0.5"]
+    config = str(_varying_config(tmp_path))
+    args = ["hybrid", "--config", config, "--duration", "0.5", "--no-plots", "--out", str(out)]
     result = subprocess.run(
-        [sys.executable, "-m", "ros_nodes.cli.main", "simulate", *args, "--no-plots"]
-        + ["--out", str(out)],
+        [sys.executable, "-m", "ros_nodes.cli.main", "simulate", *args],
         capture_output=True,
         text=True,
         timeout=300,

@@ -28,10 +28,10 @@ periods later, from a delay line. With both horizons equal the delay lines are e
 autonomous loop (gust at zero) does not depend on the assumed delay at all: the correction
 ``dW`` compares the measured load with the model wing's load *for the measured motion*, so no
 model of the delay enters the loop; the horizon only sets which gust the aircraft sees, and
-with it the error, not the stability (see :func:`compensated_loop`, which returns the gust
-inputs too). The delay the compensator is not told moves the margin through the command
-stage's extrapolation (``extrapolation``), the axes' horizons (unequal assumed delays) and the
-servo inverse (an assumed servo that is not the true one).
+with it the error, not the stability (the error margin of :mod:`sim_core.studies.margin_map`
+comes from direct runs). The delay the compensator is not told moves the stability through the
+command stage's extrapolation (``extrapolation``), the axes' horizons (unequal assumed delays)
+and the servo inverse (an assumed servo that is not the true one).
 
 Without the prediction, the numerical substructure of
 :func:`sim_core.loop.substructure.target_model` replaces the aircraft model. With equal wings
@@ -60,8 +60,6 @@ from sim_core.loop.platform import PlatformConfig
 from sim_core.loop.platform_model import AssumedPlatform
 from sim_core.loop.substructure import target_model
 from sim_core.model.assembly import (
-    GUST_TAIL,
-    GUST_WING,
     MEASURED_ACC,
     ROOT_LOADS,
     Parts,
@@ -120,8 +118,7 @@ def target_delay_lines(periods: Sequence[int]) -> tuple[FloatArray, ...]:
 @dataclass(frozen=True)
 class _ModelSide:
     """The model side, measured kinematics ``y`` and tunnel root loads ``W`` in, target out:
-    ``x+ = A x + B_y y + B_w W + B_g g``, ``target = C x + D_y y + D_w W + D_g g`` with the
-    gusts ``g = (gust at t on the wing, gust at t + H_max on the wing, on the tail)``."""
+    ``x+ = A x + B_y y + B_w W``, ``target = C x + D_y y + D_w W`` (gusts at zero)."""
 
     a: FloatArray
     b_y: FloatArray
@@ -129,16 +126,12 @@ class _ModelSide:
     d_y: FloatArray
     b_w: FloatArray
     d_w: FloatArray
-    b_g: FloatArray
-    d_g: FloatArray
 
 
 def _predicted_side(parts: Parts, air: StateSpace, dt: float) -> _ModelSide:
     wing = discretize(platform_wing(parts), dt, method="foh")
     w_in, w_out = list(wing.input_index(KINEMATICS)), list(wing.output_index(ROOT_LOADS))
-    w_gust = wing.input_index((GUST_WING,))[0]
     corr = list(air.input_index(ROOT_LOADS))
-    gusts = list(air.input_index((GUST_WING, GUST_TAIL)))
     rows = list(air.output_index(KINEMATICS))
     nm, na = wing.n_states, air.n_states
     a = np.zeros((nm + na, nm + na))
@@ -151,15 +144,7 @@ def _predicted_side(parts: Parts, air: StateSpace, dt: float) -> _ModelSide:
     d_y = -air.d[np.ix_(rows, corr)] @ wing.d[np.ix_(w_out, w_in)]
     d_w = air.d[np.ix_(rows, corr)]  # target per tunnel root load
     b_w = np.vstack([np.zeros((nm, 2)), air.b[:, corr]])
-    # gusts: the model wing sees the gust now (through dW), the aircraft the gust H_max ahead
-    b_g = np.zeros((nm + na, 3))
-    b_g[:nm, 0] = wing.b[:, w_gust]
-    b_g[nm:, 0] = -air.b[:, corr] @ wing.d[w_out, w_gust]
-    b_g[nm:, 1:] = air.b[:, gusts]
-    d_g = np.zeros((6, 3))
-    d_g[:, 0] = -air.d[np.ix_(rows, corr)] @ wing.d[w_out, w_gust]
-    d_g[:, 1:] = air.d[np.ix_(rows, gusts)]
-    return _ModelSide(a, b_y, c, d_y, b_w, d_w, b_g, d_g)
+    return _ModelSide(a, b_y, c, d_y, b_w, d_w)
 
 
 def _substructure_side(config: RunConfig, parts: Parts, dt: float) -> _ModelSide:
@@ -172,15 +157,7 @@ def _substructure_side(config: RunConfig, parts: Parts, dt: float) -> _ModelSide
     b_y[:, acc_rows] = sub.b[:, acc]
     d_y = np.zeros((6, 6))
     d_y[:, acc_rows] = sub.d[np.ix_(rows, acc)]
-    b_g = np.zeros((sub.n_states, 3))
-    d_g = np.zeros((6, 3))
-    for column, name in ((1, GUST_WING), (2, GUST_TAIL)):  # the bare kernel: H_max = 0
-        j = sub.input_index((name,))[0]
-        b_g[:, column] = sub.b[:, j]
-        d_g[:, column] = sub.d[rows, j]
-    return _ModelSide(
-        sub.a, b_y, sub.c[rows], d_y, sub.b[:, loads], sub.d[np.ix_(rows, loads)], b_g, d_g
-    )
+    return _ModelSide(sub.a, b_y, sub.c[rows], d_y, sub.b[:, loads], sub.d[np.ix_(rows, loads)])
 
 
 def _delayed(side: _ModelSide, periods: Sequence[int]) -> _ModelSide:
@@ -200,20 +177,15 @@ def _delayed(side: _ModelSide, periods: Sequence[int]) -> _ModelSide:
         dd @ side.d_y,
         np.vstack([side.b_w, bd @ side.d_w]),
         dd @ side.d_w,
-        np.vstack([side.b_g, bd @ side.d_g]),
-        dd @ side.d_g,
     )
 
 
 @dataclass(frozen=True)
 class LinearLoop:
-    """The linearised loop: ``z+ = a z + b_gust g`` with ``g = (gust at t on the wing, gust at
-    t + H_max on the wing, on the tail)`` (the tunnel's wing and the model's see the first, the
-    aircraft model the other two), and ``horizon_periods`` per axis (None without the
-    prediction)."""
+    """The linearised loop ``z+ = a z`` (gusts at zero) and the prediction's horizon per axis
+    in periods (None without the prediction)."""
 
     a: FloatArray
-    b_gust: FloatArray
     horizon_periods: FloatArray | None
 
 
@@ -259,32 +231,23 @@ def compensated_loop(
     assumed = assumed or config.compensation.assumed(config.platform)
     side, k, horizon = _model_side(config, parts, assumed, horizon_periods)
     tunnel, t_in, t_out = _wing(tunnel_parts or parts, dt)
-    t_gust = tunnel.input_index((GUST_WING,))[0]
     plat = platform_model(true_platform, dt)
     cp = plat.c
     nt, nm, npf = tunnel.n_states, side.a.shape[0], plat.n_states
-    # W = C_t x_t + D_t y + D_tg g0, y = C_p s; target = C x_m + D_y y + D_w W + D_g g;
-    # s+ = A_p s + B_p K target
+    # W = C_t x_t + D_t y, y = C_p s; target = C x_m + D_y y + D_w W; s+ = A_p s + B_p K target
     w_x, w_s = tunnel.c[t_out], tunnel.d[np.ix_(t_out, t_in)] @ cp
-    w_g = np.zeros((2, 3))
-    w_g[:, 0] = tunnel.d[t_out, t_gust]
     tgt_t, tgt_m, tgt_s = side.d_w @ w_x, side.c, side.d_y @ cp + side.d_w @ w_s
-    tgt_g = side.d_g + side.d_w @ w_g
     n = nt + nm + npf
     a = np.zeros((n, n))
-    b = np.zeros((n, 3))
     it, im, ip = slice(0, nt), slice(nt, nt + nm), slice(nt + nm, n)
     a[it, it] = tunnel.a
     a[it, ip] = tunnel.b[:, t_in] @ cp
-    b[it, 0] = tunnel.b[:, t_gust]
     a[im, it] = side.b_w @ w_x
     a[im, im] = side.a
     a[im, ip] = side.b_y @ cp + side.b_w @ w_s
-    b[im] = side.b_g + side.b_w @ w_g
     bk = plat.b @ k
     a[ip, it], a[ip, im], a[ip, ip] = bk @ tgt_t, bk @ tgt_m, plat.a + bk @ tgt_s
-    b[ip] = bk @ tgt_g
-    return LinearLoop(a, b, horizon)
+    return LinearLoop(a, horizon)
 
 
 def compensated_loop_matrix(
