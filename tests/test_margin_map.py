@@ -156,3 +156,36 @@ def test_a_delay_scan_takes_a_varying_delay(setup) -> None:
             run, parts, tunnel_parts=tunnel, max_delay_s=0.01, coarse_step_s=0.005, extra=extra
         )
         assert scan["delay_s"][0] == 0.0 and scan["stable_regions_s"], scan
+
+
+def test_simulate_margin_cli_maps_the_specimens_it_is_given(tmp_path, setup) -> None:
+    """``--specimen-stiffness 1.15``: the wing as built (EI x 1.03, GJ x 0.97, mass x 1.01) with
+    its EI and GJ times 1.15 (the result moves by 1e-4 with a one-ulp change of a stiffness, so
+    the reference is built in the same order)."""
+    from sim_core.studies.compensation_table import wing_as_built
+
+    config, parts, _ = setup
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    args = ["margin", "--duration", "1", "--extra-delays-ms", "0", "--axes", "pitch"]
+    args += ["--specimen-stiffness", "1.15", "--max-extra-delay-ms", "2", "--no-plots"]
+    args += ["--json", "--out", str(tmp_path)]
+    result = subprocess.run(
+        [sys.executable, "-m", "ros_nodes.cli.main", "simulate", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+        env=env,
+        cwd=REPO,
+    )
+    assert result.returncode == 0, result.stderr
+    data = json.loads((tmp_path / "margin.json").read_text())
+    (case,) = data["cases"]
+    assert case["axes"] == "pitch" and "1.15" in case["specimen"], case
+    wing = wing_as_built(wing_as_built(config.wing), bending=1.15, torsion=1.15, mass=1.0)
+    specimen = build_parts(dataclasses.replace(config, wing=wing))
+    direct = simulate_hybrid(
+        config, parts, reference=simulate_freeflight(config, specimen), tunnel_parts=specimen
+    )
+    expected = direct.summary["vs_freeflight_moment_x_nm"]["normalized_peak_error"]
+    assert case["root_moment_normalized_peak_error"][0] == pytest.approx(expected, rel=1e-9)

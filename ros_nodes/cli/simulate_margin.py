@@ -9,6 +9,7 @@ from typing import Any
 
 from ros_nodes.cli.common import progress_bar, write_json
 from sim_core.config.run_config import RunConfig
+from sim_core.errors import ConfigError
 from sim_core.model.assembly import Parts
 from sim_core.studies.compensation_table import tunnel_parts
 from sim_core.studies.margin_map import DEFAULT_TOLERANCE, margin_map, stiffer
@@ -46,6 +47,16 @@ def _positive(text: str) -> float:
     return value
 
 
+def _model_error(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number") from None
+    if not 0 <= value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a fraction >= 0 and < 1")
+    return value
+
+
 def add_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--extra-delays-ms",
@@ -70,7 +81,7 @@ def add_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--model-error",
-        type=float,
+        type=_model_error,
         default=0.0,
         help="margin: the compensator's delay and natural frequency are (1 - this) times the "
         "ones it is told, e.g. 0.3 (default 0: told the rig's values)",
@@ -107,7 +118,20 @@ def specimens(config: RunConfig, factors: list[float], tunnel: Parts | None = No
     return out
 
 
+def check_extra_delays(delays_ms: list[float], period_s: float) -> None:
+    """``ConfigError`` unless every extra delay is a whole number of loop periods (the
+    platform's delay line is)."""
+    for delay in delays_ms:
+        ratio = delay / 1000.0 / period_s
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+            raise ConfigError(
+                f"--extra-delays-ms {delay:g}: expected a whole number of loop periods "
+                f"(loop.period_s = {period_s:g} s)"
+            )
+
+
 def run_margin(config: RunConfig, args: argparse.Namespace, out: Path) -> dict[str, Any]:
+    check_extra_delays(args.extra_delays_ms, config.loop.period_s)
     data = margin_map(
         config,
         [d / 1000.0 for d in args.extra_delays_ms],
