@@ -26,6 +26,7 @@ from sim_core import __version__
 from sim_core.aero.gusts import GUST_KINDS
 from sim_core.config.run_config import RunConfig, run_config_text, with_changes
 from sim_core.errors import ConfigError
+from sim_core.hybrid.specimen import specimen_parts
 from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.run.preflight import check_envelope
 from sim_core.studies.compensated_stability import delay_margin
@@ -167,6 +168,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     # The tunnel's wing as built, when asked: the hybrid run and its reference are of that wing.
     tunnel = tunnel_parts(config) if args.kind == "hybrid" and args.wing_as_built else None
+    if tunnel is None and args.kind == "hybrid" and not config.specimen.is_model:
+        tunnel = specimen_parts(config)  # the run config's specimen
     reference = None if args.kind == "freeflight" else simulate_freeflight(config, tunnel)
     if args.kind == "freeflight":
         result = simulate_freeflight(config)

@@ -22,6 +22,7 @@ import yaml
 from sim_core.aero.gusts import GustConfig
 from sim_core.config import node_options
 from sim_core.config.schema import Validated, describe, from_mapping, load_yaml, param, to_mapping
+from sim_core.config.specimen import SpecimenConfig
 from sim_core.errors import ConfigError
 from sim_core.loop.compensation.config import CompensationConfig, resolve_assumed_platform
 from sim_core.loop.platform import PlatformConfig, platform_config_from_mapping
@@ -127,12 +128,18 @@ class LoopConfig(Validated):
 class RunConfig(Validated):
     """A whole test. ``wing`` is resolved to a :class:`BeamConfig` on load."""
 
-    wing: BeamConfig = param(description="the test wing (equivalent beam)")
+    wing: BeamConfig = param(
+        description="the test wing (equivalent beam), as the model believes it"
+    )
     aircraft: AircraftConfig = param(description="the rest of the aircraft")
     gust: GustConfig = param(description="the gust")
     aero: AeroConfig = param(AeroConfig(), description="aerodynamics")
     structure: StructureConfig = param(StructureConfig(), description="modal truncation")
     flight: FlightConfig = param(FlightConfig(), description="flight condition")
+    specimen: SpecimenConfig = param(
+        SpecimenConfig(),
+        description="the wing in the simulated tunnel as it really is (sim_core.config.specimen)",
+    )
     platform: PlatformConfig = param(PlatformConfig(), description="the motion platform")
     balance: BalanceConfig = param(BalanceConfig(), description="the simulated balance")
     model: ModelOptions = param(ModelOptions(), description="numerical substructure options")
@@ -227,6 +234,13 @@ def run_config_from_mapping(data: Any, base: Path | None = None) -> RunConfig:
         data["platform"] = platform_config_from_mapping(data["platform"], "platform")
     if "compensation" in data:
         data["compensation"] = resolve_assumed_platform(data["compensation"], base)
+    specimen = data.get("specimen")
+    if isinstance(specimen, Mapping) and specimen.get("wing") is not None:
+        try:
+            wing = _resolve_wing(specimen["wing"], base)
+        except ConfigError as exc:
+            raise ConfigError(f"specimen.{exc}") from None
+        data["specimen"] = {**specimen, "wing": wing}
     return from_mapping(RunConfig, data)
 
 
@@ -244,6 +258,8 @@ def run_config_text(config: RunConfig) -> str:
     """The complete, resolved config as YAML (stored in bags and model artifacts)."""
     data = to_mapping(config)
     data["wing"] = beam_config_to_mapping(config.wing)
+    if config.specimen.wing is not None:
+        data["specimen"]["wing"] = beam_config_to_mapping(config.specimen.wing)
     return yaml.safe_dump(data, sort_keys=False)
 
 
@@ -272,6 +288,7 @@ def schema_markdown() -> str:
         (AeroConfig, "aero"),
         (StructureConfig, "structure"),
         (FlightConfig, "flight"),
+        (SpecimenConfig, "specimen"),
         (GustConfig, "gust"),
         (PlatformConfig, "platform"),
         (ServoAxisConfig, "platform.heave_servo, platform.pitch_servo"),
@@ -288,6 +305,7 @@ def schema_markdown() -> str:
         (TrackingConfig, "tracking"),
         (OverrunConfig, "overrun"),
         (LockstepConfig, "lockstep"),
+        (FidelityConfig, "fidelity"),
         (FaultInjection, "faults"),
     ]
     nodes = [

@@ -32,6 +32,7 @@ from sim_core.aero.gusts import GustField
 from sim_core.config.run_config import RunConfig
 from sim_core.hybrid.model_stage import ModelStage
 from sim_core.hybrid.setpoint_stage import SetpointStage
+from sim_core.hybrid.specimen import specimen_parts
 from sim_core.loop.compensation.adaptive import AdaptiveEstimator
 from sim_core.loop.compensation.command import CommandCompensator
 from sim_core.loop.compensation.prediction import PredictiveModel
@@ -100,8 +101,13 @@ class LoopBuilder:
 
     @property
     def specimen_parts(self) -> Parts:
-        """The specimen's parts: the wing in the simulated tunnel."""
-        return self._specimen_parts or self.parts
+        """The specimen's parts: the wing in the simulated tunnel, from the config's
+        ``specimen`` section (:mod:`sim_core.hybrid.specimen`) unless given."""
+        if self._specimen_parts is None:
+            self._specimen_parts = (
+                self.parts if self.config.specimen.is_model else specimen_parts(self.config)
+            )
+        return self._specimen_parts
 
     def delay_periods(self) -> PerAxis:
         """Each axis's assumed delay in whole loop periods (heave, pitch)."""

@@ -14,6 +14,7 @@ import dataclasses
 from typing import Any
 
 from sim_core.config.run_config import RunConfig
+from sim_core.hybrid.specimen import scaled_wing
 from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.loop.platform import PlatformConfig
 from sim_core.loop.platform_model import AssumedPlatform
@@ -40,20 +41,14 @@ def wing_as_built(
     """The wing with EI (flap and lag) times ``bending``, GJ times ``torsion`` and the mass per
     length times ``mass``: on the thesis beam the first five modes move by +1.0, +1.1, -1.5,
     +1.3 and +1.0 % (modes within 2 %, as the 3D wing differs from its beam)."""
-    segments = tuple(
-        dataclasses.replace(
-            segment,
-            section=dataclasses.replace(
-                segment.section,
-                ei_flap_nm2=segment.section.ei_flap_nm2 * bending,
-                ei_lag_nm2=segment.section.ei_lag_nm2 * bending,
-                gj_nm2=segment.section.gj_nm2 * torsion,
-                mass_per_length_kg_m=segment.section.mass_per_length_kg_m * mass,
-            ),
-        )
-        for segment in wing.segments
+    return scaled_wing(
+        wing,
+        bending=bending,
+        torsion=torsion,
+        mass=mass,
+        inertias=False,
+        name=f"{wing.name} as built",
     )
-    return dataclasses.replace(wing, name=f"{wing.name} as built", segments=segments)
 
 
 def tunnel_parts(config: RunConfig) -> Parts:

@@ -142,8 +142,11 @@ def platform_heave(freeflight: Mapping[str, FloatArray]) -> FloatArray:
 
 
 def freeflight_reference(config: RunConfig) -> RunResult:
-    """The offline free-flight run every hybrid run (offline or on ROS) is judged against."""
-    return simulate_freeflight(config)
+    """The offline free-flight run every hybrid run (offline or on ROS) is judged against: the
+    free flight of the specimen, the wing in the tunnel (:mod:`sim_core.config.specimen`)."""
+    from sim_core.hybrid.specimen import specimen_parts
+
+    return simulate_freeflight(config, specimen_parts(config))
 
 
 def simulate_clamped(config: RunConfig, parts: Parts | None = None) -> RunResult:
@@ -216,7 +219,7 @@ def simulate_hybrid(
         if progress is not None and (k % step_report == 0 or k == n - 1):
             progress(k + 1, n)
     # The reference is the free flight of the wing in the tunnel, not of its model.
-    reference = reference or simulate_freeflight(config, tunnel_parts or parts)
+    reference = reference or simulate_freeflight(config, loop.builder.specimen_parts)
     summary = hybrid_summary(times, rec, reference, dt=config.loop.period_s)
     summary.update(_run_summary(loop))
     summary["compensation"] = compensation_summary(config, loop)
