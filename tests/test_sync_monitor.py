@@ -147,3 +147,57 @@ def test_values_name_each_axis_of_the_three_figures() -> None:
         "energy_lag_heave": 5.0,
         "energy_lag_pitch": 6.0,
     }
+
+
+def _scaled_sine(ratio: float, amplitude: float = AMPLITUDE, seconds: float = 0.6) -> SyncMonitor:
+    """The platform in phase with a 10 Hz sine but short of it by ``ratio`` of its amplitude
+    (heave): the tracking error is ``ratio`` times the wanted motion at every tick, so its RMS
+    over any window is exactly ``ratio`` times the wanted RMS, and no energy is fed (no lag);
+    each 50 ms window is half a cycle, whose RMS is A / sqrt 2."""
+    monitor = SyncMonitor(DT, 1)
+    setpoint, measured = np.zeros((3, 2)), np.zeros((3, 2))
+    w = 2 * math.pi * 10.0
+    for k in range(round(seconds / DT)):  # the setpoint of tick k is wanted at t_(k+1)
+        setpoint[0, 0] = amplitude * math.sin(w * (k + 1) * DT)
+        measured[0, 0] = (1 - ratio) * amplitude * math.sin(w * k * DT)
+        monitor.step(k * DT, (setpoint, measured))
+    return monitor
+
+
+@pytest.mark.parametrize(("ratio", "out_of_sync"), [(0.19, False), (0.21, True)])
+def test_out_of_sync_latches_just_beyond_20_percent_of_the_motion(
+    ratio: float, out_of_sync: bool
+) -> None:
+    """The documented threshold (docs/compensation.md: the RMS tracking error beyond 20 % of the
+    RMS wanted motion, three 50 ms windows in a row), just either side of it."""
+    monitor = _scaled_sine(ratio)
+    assert monitor.energy_growth_at_s is None
+    if out_of_sync:
+        assert monitor.out_of_sync_at_s == pytest.approx(0.15 - DT, abs=1.5 * DT)
+        assert monitor.reason() == "tracking error beyond 20 % of the motion"
+    else:
+        assert monitor.out_of_sync_at_s is None, monitor.rms_error
+        assert monitor.status == MonitorStatus.OK
+
+
+@pytest.mark.parametrize(("rms_error_m", "out_of_sync"), [(0.9e-4, False), (1.1e-4, True)])
+def test_out_of_sync_needs_an_error_beyond_its_floor_of_0_1_mm(
+    rms_error_m: float, out_of_sync: bool
+) -> None:
+    """Half the motion missing (far beyond 20 %), but an RMS error just either side of the
+    documented floor of 0.1 mm: a sine of amplitude A short by half has RMS error A / (2 sqrt 2)
+    over each half cycle."""
+    monitor = _scaled_sine(0.5, amplitude=2 * math.sqrt(2) * rms_error_m)
+    assert (monitor.out_of_sync_at_s is not None) == out_of_sync, monitor.rms_error
+
+
+@pytest.mark.parametrize(("lag_deg", "grows"), [(13.5, False), (15.5, True)])
+def test_energy_growth_latches_just_beyond_a_lag_of_14_5_deg(lag_deg: float, grows: bool) -> None:
+    """energy_ratio 0.25 is a lag of asin(0.25) = 14.48 deg (docs/compensation.md): a sine
+    lagging by 13.5 deg (sin 0.233) never latches the energy criterion, one lagging by 15.5 deg
+    (sin 0.267) does, after three windows."""
+    monitor = _lagging_sine(10.0, lag_deg)
+    if grows:
+        assert monitor.energy_growth_at_s == pytest.approx(0.15 - DT, abs=1.5 * DT)
+    else:
+        assert monitor.energy_growth_at_s is None, monitor.energy_lag
