@@ -19,6 +19,7 @@ from sim_core.loop.platform import AxisLimits
 from sim_core.loop.setpoints import SetpointCommand, SetpointConfig
 from sim_core.run.guard import GuardConfig, GuardStatus, SetpointGuard, SetpointReport, nan_target
 from sim_core.run.hold import CommandHold, HoldConfig, HoldStatus, age_s
+from sim_core.run.watchdog import target_violation
 
 DT = 0.001
 LIMITS = (AxisLimits.heave_default(), AxisLimits.pitch_default())
@@ -165,3 +166,63 @@ def test_stale_setpoints_hold_along_the_closed_form_stop_and_ignore_later_ones()
 def test_age_of_a_setpoint() -> None:
     assert age_s(5_000_000, 3_000_000) == pytest.approx(0.002)
     assert age_s(5_000_000, 5_000_000) == 0.0 and age_s(5_000_000, -1) == 0.0
+
+
+def _one_target(axis: int, p: float, v: float, a: float) -> SetpointGuard:
+    """A guard at rest given one target (``p, v, a`` on ``axis``) for three ticks."""
+    guard = SetpointGuard(SetpointConfig(), LIMITS, DT)
+    target = np.zeros((3, 2))
+    target[:, axis] = (p, v, a)
+    for k in range(3):
+        guard.step(k * DT, target)
+    return guard
+
+
+# Ramping an acceleration a to zero at the jerk limit J adds a |a| / (2 J) to the velocity (the
+# integral of the ramp), so a target (v, a) may be tracked only if |v| + a^2 / (2 J) <= V.
+# heave: V 1 m/s, A 20 m/s^2, J 1000 m/s^3; pitch: V 3 rad/s, A 100 rad/s^2, J 5000 rad/s^3.
+BAND = [
+    # (axis, v, a, |v| + a^2 / (2 J))
+    (0, 0.75, 18.0, 0.75 + 18.0**2 / 2000),  # 0.912 m/s
+    (0, -0.75, -18.0, 0.75 + 18.0**2 / 2000),
+    (1, 2.0, 90.0, 2.0 + 90.0**2 / 10000),  # 2.81 rad/s
+]
+BEYOND = [
+    (0, 0.9, 18.0, 0.9 + 18.0**2 / 2000),  # 1.062 m/s
+    (0, -0.9, 18.0, 0.9 + 18.0**2 / 2000),
+    (1, 2.3, 90.0, 2.3 + 90.0**2 / 10000),  # 3.11 rad/s
+]
+
+
+@pytest.mark.parametrize(("axis", "v", "a", "needed"), BAND)
+def test_a_target_whose_acceleration_ramp_stays_below_v_max_is_tracked(axis, v, a, needed) -> None:
+    """|v| + a^2 / (2 J) below V (though |v| + a^2 / J is beyond it): no trip."""
+    limit = LIMITS[axis].max_velocity
+    assert needed < limit < abs(v) + a * a / LIMITS[axis].max_jerk  # the band the case is in
+    guard = _one_target(axis, 0.0, v, a)
+    assert guard.fault == "", guard.fault
+    zero = (0.0, 0.0)
+    velocity, acceleration = [0.0, 0.0], [0.0, 0.0]
+    velocity[axis], acceleration[axis] = v, a
+    assert target_violation(LIMITS, zero, velocity, acceleration) == ""
+
+
+@pytest.mark.parametrize(("axis", "v", "a", "needed"), BEYOND)
+def test_a_target_whose_acceleration_ramp_exceeds_v_max_trips_the_guard(axis, v, a, needed) -> None:
+    """|v| + a^2 / (2 J) beyond V: the guard brakes, saying the target would need more than V."""
+    limit = LIMITS[axis].max_velocity
+    assert abs(v) <= limit < needed
+    guard = _one_target(axis, 0.0, v, a)
+    name = ("heave", "pitch")[axis]
+    assert guard.mode is SetpointCommand.BRAKE
+    assert f"{name} target (v={v:g}, a={a:g}) would need more than {limit:g}" in guard.fault, (
+        guard.fault
+    )
+
+
+def test_a_target_in_the_band_that_cannot_stop_is_blamed_on_the_stroke() -> None:
+    """(0.08 m, 0.75 m/s, 18 m/s^2): velocity fine (0.912 m/s after the ramp), but its stop runs
+    beyond the 0.1 m stroke (from 0.912 m/s at most 20 m/s^2 needs 0.912^2 / 40 = 0.0208 m, the
+    ramp before it more, and 0.02 m are left): the reason names the stroke, not the velocity."""
+    guard = _one_target(0, 0.08, 0.75, 18.0)
+    assert "cannot stop inside the stroke" in guard.fault, guard.fault
