@@ -179,3 +179,73 @@ def test_a_rig_the_model_cannot_describe_is_refused(excitation) -> None:  # type
     assert fits[0].fit_error > 0.05
     with pytest.raises(RecordError, match="does not fit the measured response"):
         check_fits(fits)
+
+
+def _servo_response(f_hz: np.ndarray, fn_hz: float, tau_s: float = 0.005, zeta: float = 0.7):
+    """A delay + second-order servo written out, with 0.1 % complex noise (seeded)."""
+    w, wn = 2 * np.pi * f_hz, 2 * np.pi * fn_hz
+    h = wn**2 / (wn**2 - w**2 + 2j * zeta * wn * w) * np.exp(-1j * w * tau_s)
+    rng = np.random.default_rng(1)
+    sigma = 0.001 * np.abs(h)
+    noise = rng.standard_normal(f_hz.size) + 1j * rng.standard_normal(f_hz.size)
+    return h + sigma / np.sqrt(2) * noise, sigma
+
+
+def test_a_servo_just_below_2_5_times_the_highest_line_is_reported() -> None:
+    """Lines 0.5-40 Hz, servo at 88 Hz (2.2 times 40 Hz, below docs/platform_identify.md's 2.5):
+    reported with its natural frequency (within 2 %)."""
+    f = np.geomspace(0.5, 40.0, 40)
+    h, sigma = _servo_response(f, 88.0)
+    fit = fit_axis("heave", f, h, sigma)
+    assert fit.model.natural_frequency_hz is not None, "servo lag reported as none"
+    assert fit.model.natural_frequency_hz == pytest.approx(88.0, rel=0.02)
+
+
+def test_a_servo_just_beyond_2_5_times_the_highest_line_is_a_pure_delay() -> None:
+    """Servo at 112 Hz (2.8 times 40 Hz): reported without servo lag, its phase taken into the
+    delay; below the servo's natural frequency its phase is -2 zeta omega / omega_n to first
+    order, a delay of 2 zeta / omega_n = 1.99 ms added to the 5 ms (within 0.1 ms)."""
+    f = np.geomspace(0.5, 40.0, 40)
+    h, sigma = _servo_response(f, 112.0)
+    fit = fit_axis("heave", f, h, sigma)
+    assert fit.model.natural_frequency_hz is None, fit.model
+    assert fit.model.delay_s == pytest.approx(0.005 + 2 * 0.7 / (2 * np.pi * 112.0), abs=1e-4)
+
+
+def _noisy_record(exc, snr: tuple[float, float]) -> Record:  # type: ignore[no-untyped-def]
+    """A platform that is a pure one-tick delay (H = 1 at every line), its measured position with
+    white noise of the level that gives each axis the median line SNR ``snr``.
+
+    Independent of the module: one period of n samples of the commanded position has the line
+    amplitude |C_i| (its DFT); white noise of standard deviation s has at each DFT bin a complex
+    variance n s^2, so a period's H_i = M_i / C_i scatters by sqrt(n) s / |C_i|, the mean over p
+    periods by sqrt(n) s / (|C_i| sqrt p). The median |H_i| / sigma_i is ``snr`` for
+    s = median |C_i| sqrt(p) / (sqrt(n) snr)."""
+    rng = np.random.default_rng(0)
+    measured = np.zeros((exc.n_ticks + 1, 3, 2))
+    measured[1:] = exc.command
+    for segment, target in zip(exc.segments, snr, strict=True):
+        n, p, a = segment.samples_per_period, segment.n_periods, segment.analysed_start
+        lines = np.abs(np.fft.rfft(exc.command[a : a + n, 0, segment.axis])[segment.line_bins])
+        s = np.median(lines) * np.sqrt(p) / (np.sqrt(n) * target)
+        measured[:, 0, segment.axis] += s * rng.standard_normal(exc.n_ticks + 1)
+    stamps = np.arange(exc.n_ticks + 1, dtype=np.int64) * 1_000_000
+    return Record(exc.command, measured, stamps, DT)
+
+
+@pytest.mark.parametrize(
+    ("snr", "refused"), [((5.0, 14.0), "heave"), ((14.0, 5.0), "pitch"), ((14.0, 14.0), None)]
+)
+def test_a_response_near_the_noise_is_refused_below_a_snr_of_10(excitation, snr, refused) -> None:  # type: ignore[no-untyped-def]
+    """The refusal rule (median |H| / sigma >= 10, docs/platform_identify.md) near its threshold:
+    a median line SNR of 5 is refused, one of 14 accepted. With four periods the estimated sigma
+    of each line has 6 degrees of freedom, so the median estimate scatters by some 30 %: 5 and 14
+    are the nearest either side that this scatter leaves on their side."""
+    exc = excitation["ideal"]
+    record = _noisy_record(exc, snr)
+    if refused is None:
+        _, fits = identify(record, exc, excitation["limits"])
+        assert all(fit.snr >= 10 for fit in fits), [fit.snr for fit in fits]
+    else:
+        with pytest.raises(RecordError, match=f"{refused}: no response above the noise"):
+            identify(record, exc, excitation["limits"])
