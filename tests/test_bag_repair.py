@@ -13,6 +13,7 @@ import io
 import json
 import shutil
 import struct
+import zlib
 from pathlib import Path
 
 import pytest
@@ -440,3 +441,30 @@ def test_a_changed_byte_in_the_summary_is_caught_by_the_summary_crc(
     report = bag_repair.check_bag(damaged)
     assert report.finished and not report.summary_ok, report.format()
     assert report.status == bag_repair.DAMAGED and not report.corrupt, report.format()
+
+
+def test_a_footer_whose_summary_start_is_not_the_summary_is_caught(
+    uncompressed: Path, tmp_path: Path
+) -> None:
+    # The MCAP spec: the footer's summary_start is the offset of the summary section's first
+    # record, the one right after DataEnd, and the summary CRC covers from there through the
+    # footer's summary_offset_start field. A footer that points one record later, with its CRC
+    # recomputed over that shorter range, is self-consistent but hides the first summary record
+    # from an indexed reader: the summary is reported damaged, not intact.
+    damaged, _ = _damaged_copy(uncompressed, tmp_path, "summary-start")
+    file = damaged / "run_0.mcap"
+    data = bytearray(file.read_bytes())
+    footer = len(data) - len(bag_repair.mcap_scan.MAGIC) - 29  # opcode, length, three fields
+    assert data[footer] == 0x02  # the Footer opcode
+    (summary_start,) = struct.unpack_from("<Q", data, footer + 9)
+    assert data[summary_start - 13] == 0x0F  # DataEnd (length 4) just before the summary
+    (first_length,) = struct.unpack_from("<Q", data, summary_start + 1)
+    moved = summary_start + 9 + first_length  # the second summary record
+    struct.pack_into("<Q", data, footer + 9, moved)
+    crc = zlib.crc32(bytes(data[moved : footer + 9 + 16]))
+    struct.pack_into("<I", data, footer + 9 + 16, crc)
+    file.write_bytes(data)
+    report = bag_repair.check_bag(damaged)
+    assert report.finished and not report.summary_ok, report.format()
+    assert report.status == bag_repair.DAMAGED, report.format()
+    assert "summary is damaged" in report.format(), report.format()
