@@ -249,3 +249,16 @@ def test_the_status_board_keeps_each_nodes_newest_report_and_the_supervisors_rea
         },
         "values": {"model.steps": "6", "supervisor.reason": "why"},
     }
+
+
+@pytest.mark.parametrize(("length", "accepted"), [(15, False), (16, True)])
+def test_a_remote_bind_needs_a_token_of_at_least_16_characters(length, accepted):
+    """docs/console.md: a bind beyond loopback needs a token of at least 16 characters."""
+    from ros_nodes.console.server import check_bind
+
+    token = "k" * length
+    if accepted:
+        check_bind("0.0.0.0", token, True)
+    else:
+        with pytest.raises(ConfigError, match="at least 16 characters"):
+            check_bind("0.0.0.0", token, True)
