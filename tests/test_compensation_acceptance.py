@@ -4,20 +4,85 @@ the compensator's platform model as identification gives it, and the delay margi
 from __future__ import annotations
 
 import dataclasses
+import math
 
+import numpy as np
 import pytest
 
 from sim_core.config.run_config import load_run_config
 from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.model.assembly import build_parts
-from sim_core.studies.compensated_stability import GROWTH_TOLERANCE, spectral_radius
-from sim_core.studies.compensation_table import IDENTIFIED, WRONG, case, rig, tunnel_parts
+from sim_core.studies.compensated_stability import (
+    GROWTH_TOLERANCE,
+    compensated_loop_matrix,
+    delay_margin,
+    spectral_radius,
+    with_delay,
+)
+from sim_core.studies.compensation_table import (
+    ERRORS,
+    IDENTIFIED,
+    RIGS,
+    WRONG,
+    case,
+    rig,
+    tunnel_parts,
+)
+from sim_core.studies.loop_stability import platform_model
+from sim_core.studies.simulation import simulate_freeflight
 
 
 @pytest.fixture(scope="module")
 def setup():
     config = load_run_config()
     return config, build_parts(config), tunnel_parts(config)
+
+
+def _servo_phase_error_s(servo) -> float:  # type: ignore[no-untyped-def]
+    """Timing error of a compensator that assumes the servo's natural frequency 5 % low.
+
+    Below its natural frequency a position servo with velocity feedforward ``k_v``,
+    ``(w_n^2 + 2 zeta w_n k_v s + k_a s^2) / (s^2 + 2 zeta w_n s + w_n^2)``, lags by
+    ``2 zeta (1 - k_v) omega / w_n`` to first order: a delay ``tau_s = 2 zeta (1 - k_v) / w_n``.
+    Assumed at ``0.95 w_n`` it is taken as ``tau_s / 0.95``: off by ``tau_s (1 / 0.95 - 1)``."""
+    if servo.model == "ideal":
+        return 0.0
+    lag = 2 * servo.damping_ratio * (1 - servo.velocity_feedforward)
+    return lag / (2 * math.pi * servo.natural_frequency_hz) * (1 / 0.95 - 1)
+
+
+@pytest.fixture(scope="module")
+def timing_bounds(setup):
+    """Per rig, the normalised peak error each quantity may have: that of the free flight (of the
+    wing as built, the runs' reference) seen ``tau`` late, ``max |y(t) - y(t - tau)| / max |y|``
+    (for a sine of frequency f: 2 sin(pi f tau), 3.1 % at the gust's 5 Hz and 1 ms). ``tau`` is
+    the timing error the compensation cannot remove: one loop period (it times the motion in
+    whole periods: the delay rounded to the period, half a period at most, and the drive's linear
+    ramp, half a period behind the continuous servo) plus the servo-phase error of a natural
+    frequency 5 % off (:func:`_servo_phase_error_s`). An independent calculation, not a former
+    output: the free flight is the open-loop LTI model, no hybrid loop in it."""
+    config, _, tunnel = setup
+    reference = simulate_freeflight(config, tunnel)
+    t, period = reference.times_s, config.loop.period_s
+    bounds = {}
+    for rig_name in RIGS:
+        tau = period + max(_servo_phase_error_s(s) for s in rig(rig_name).servos())
+        bounds[rig_name] = {}
+        for name in ERRORS:
+            y = reference.columns[name]
+            late = np.interp(t - tau, t, y, left=0.0)
+            bounds[rig_name][name] = float(np.max(np.abs(y - late)) / np.max(np.abs(y)))
+    return bounds
+
+
+def test_the_timing_bound_of_the_root_moment_is_the_sine_s_at_the_gust_frequency(
+    timing_bounds,
+) -> None:
+    """The default rig's moment bound against the closed form 2 sin(pi f tau): the 1-cosine gust
+    of 0.2 s is a 5 Hz bump, the moment's dominant line; tau = 1 ms: 3.14 % (within 10 %)."""
+    assert timing_bounds["default"]["moment_x_nm"] == pytest.approx(
+        2 * math.sin(math.pi * 5.0 * 1e-3), rel=0.1
+    )
 
 
 def _errors(setup, rig_name, compensation=None, *, faults=False, **scales):
@@ -27,21 +92,15 @@ def _errors(setup, rig_name, compensation=None, *, faults=False, **scales):
     return row
 
 
-@pytest.mark.parametrize(
-    ("rig_name", "bounds"),
-    [
-        ("servo_hydraulic", {"moment_x_nm": 0.05, "heave_m": 0.05, "pitch_rad": 0.05}),
-        ("electric_hexapod", {"moment_x_nm": 0.03, "heave_m": 0.04, "pitch_rad": 0.04}),
-        # the bare loop's figures on main: 2.8 % moment, 3.7 % heave, 3.0 % pitch
-        ("default", {"moment_x_nm": 0.028, "heave_m": 0.037, "pitch_rad": 0.030}),
-    ],
-)
-def test_compensated_peak_errors_meet_the_bounds(setup, rig_name, bounds) -> None:
+@pytest.mark.parametrize("rig_name", ["servo_hydraulic", "electric_hexapod", "default"])
+def test_compensated_peak_errors_meet_the_bounds(setup, timing_bounds, rig_name) -> None:
+    """The compensator told the rig as identification gives it (IDENTIFIED): each normalised peak
+    error within what the timing error it cannot remove costs the free flight (timing_bounds)."""
     row = _errors(setup, rig_name, **IDENTIFIED)
-    for name, bound in bounds.items():
+    for name, bound in timing_bounds[rig_name].items():
         assert row[name] <= bound, (
             f"{rig_name}: {name} normalised peak error {100 * row[name]:.2f} %, expected "
-            f"<= {100 * bound:g} %"
+            f"<= {100 * bound:.2f} % (the free flight one period and the servo-phase error late)"
         )
 
 
@@ -66,12 +125,68 @@ def test_a_30_percent_wrong_model_stays_stable_but_loses_sync(setup) -> None:
     assert radius <= 1 + GROWTH_TOLERANCE, radius
 
 
-def test_bare_loop_margin_is_2_ms(setup) -> None:
-    """Just below and just above the reported margin of the uncompensated loop."""
+def _critical_delay_s(config, parts, tunnel) -> float:  # type: ignore[no-untyped-def]
+    """The smallest delay at which the loop's characteristic roots reach the unit circle, by the
+    frequency-domain method (the loop broken at the platform's input, as for a Nyquist plot).
+
+    With the platform delay-free, the loop is ``u -> L(z) u`` (u: the command, 6 components);
+    a delay of ``tau`` on every component closes it as ``det(I - e^{-j omega tau} L) = 0`` on
+    the unit circle ``z = e^{j omega T}``: a root crosses at ``omega`` when an eigenvalue
+    ``lambda`` of ``L`` has ``|lambda| = 1``, for ``tau = arg(lambda) / omega (mod 2 pi /
+    omega)``. A delay adds the phase ``omega tau`` and nothing else; the smallest such ``tau``
+    over the crossings is the loop's delay margin (a continuous delay), independent of the
+    eigenvalue scan over whole periods that the code reports."""
+    period = config.loop.period_s
+    free = with_delay(config.platform, 0.0)
+    closed = compensated_loop_matrix(config, parts, true_platform=free, tunnel_parts=tunnel)
+    plant = platform_model(free, period)
+    n, n_p = closed.shape[0], plant.n_states
+    own = slice(n - n_p, n)  # the platform's states come last
+    a_open = closed.copy()
+    a_open[own, :] = 0.0
+    a_open[own, own] = plant.a
+    b_open = np.zeros((n, 6))
+    b_open[own] = plant.b
+    c_open = np.linalg.lstsq(b_open, closed - a_open, rcond=None)[0]  # closed = open + B C
+    assert np.allclose(b_open @ c_open, closed - a_open, atol=1e-8)
+    identity = np.eye(n)
+
+    def eigenvalues(omega: float) -> np.ndarray:
+        z = np.exp(1j * omega * period)
+        return np.linalg.eigvals(c_open @ np.linalg.solve(z * identity - a_open, b_open))
+
+    def sign(omega: float) -> float:  # changes when one |lambda| crosses 1
+        return float(np.sign(np.prod(np.abs(eigenvalues(omega)) - 1.0)))
+
+    omegas = 2 * np.pi * np.geomspace(0.05, 0.499 / period, 2000)
+    signs = [sign(w) for w in omegas]
+    delays = []
+    for i in np.flatnonzero(np.diff(signs)):
+        low, high = omegas[i], omegas[i + 1]
+        for _ in range(50):
+            middle = 0.5 * (low + high)
+            low, high = (middle, high) if sign(middle) == signs[i] else (low, middle)
+        lam = eigenvalues(low)
+        crossing = lam[np.argmin(np.abs(np.abs(lam) - 1.0))]
+        delays.append(float(np.angle(crossing) % (2 * np.pi)) / low)
+    return min(delays)
+
+
+def test_bare_loop_margin_is_the_critical_delay_in_whole_periods(setup) -> None:
+    """The uncompensated loop's margin reported in whole periods (README: bare 2 ms, unstable
+    from 3 ms) against the critical delay found in the frequency domain (_critical_delay_s):
+    the eigenvalue scan is stable at the last whole period below it and unstable one above."""
     config, parts, tunnel = setup
     bare = dataclasses.replace(config, compensation=CompensationConfig.off())
-    assert spectral_radius(bare, parts, 0.002, tunnel_parts=tunnel) <= 1 + GROWTH_TOLERANCE
-    assert spectral_radius(bare, parts, 0.003, tunnel_parts=tunnel) > 1 + GROWTH_TOLERANCE
+    period = config.loop.period_s
+    assert spectral_radius(bare, parts, 0.0, tunnel_parts=tunnel) <= 1 + GROWTH_TOLERANCE
+    critical = _critical_delay_s(bare, parts, tunnel)
+    below = math.floor(critical / period) * period
+    assert spectral_radius(bare, parts, below, tunnel_parts=tunnel) <= 1 + GROWTH_TOLERANCE
+    above = below + period
+    assert spectral_radius(bare, parts, above, tunnel_parts=tunnel) > 1 + GROWTH_TOLERANCE
+    margin = delay_margin(bare, parts, tunnel_parts=tunnel)
+    assert margin["delay_margin_s"] == pytest.approx(below), (critical, margin)
 
 
 @pytest.mark.parametrize("known", [True, False], ids=["known", "unknown"])
@@ -84,10 +199,6 @@ def test_compensated_loop_is_stable_beyond_20_ms(setup, known, delay_s) -> None:
 
 
 def test_tracking_indicator_of_a_lagging_sine_is_minus_pi_a2_sin_phi_per_cycle() -> None:
-    import math
-
-    import numpy as np
-
     from sim_core.loop.compensation.monitor import SyncMonitor
 
     dt, f_hz, amplitude, lag_s = 1e-3, 2.0, 0.01, 0.01
@@ -118,17 +229,13 @@ def test_monitor_flags_the_bare_loop_not_the_compensated_one(setup, rig_name) ->
             assert 0.2 < at < 0.5, at
 
 
-@pytest.mark.parametrize(
-    ("rig_name", "bounds"),
-    [
-        ("servo_hydraulic", {"moment_x_nm": 0.05, "heave_m": 0.05, "pitch_rad": 0.05}),
-        ("electric_hexapod", {"moment_x_nm": 0.03, "heave_m": 0.04, "pitch_rad": 0.04}),
-    ],
-)
-def test_the_model_platform_identify_fits_meets_the_bounds(setup, rig_name, bounds) -> None:
+@pytest.mark.parametrize("rig_name", ["servo_hydraulic", "electric_hexapod"])
+def test_the_model_platform_identify_fits_meets_the_bounds(setup, timing_bounds, rig_name) -> None:
     """The lab's way: identify the true platform (the default multisine, offline, with the
     platform's measurement noise) and give the compensator the fitted model, whatever it assumed
-    before (issue 13's 30 % wrong start is replaced, not corrected)."""
+    before (issue 13's 30 % wrong start is replaced, not corrected). The bounds are IDENTIFIED's
+    (timing_bounds): identification finds the delay within half a period and the natural
+    frequency within 5 % (tests/test_identify.py), the budget those bounds allow."""
     from sim_core.loop.platform import Platform
     from sim_core.studies.identify import identify, record_offline
     from sim_core.studies.multisine import ExcitationConfig, design_excitation
@@ -140,10 +247,10 @@ def test_the_model_platform_identify_fits_meets_the_bounds(setup, rig_name, boun
     model, _ = identify(record, excitation, platform.limits())
     compensation = CompensationConfig(assumed_platform=model)
     row = _errors(setup, rig_name, compensation=compensation)
-    for name, bound in bounds.items():
+    for name, bound in timing_bounds[rig_name].items():
         assert row[name] <= bound, (
             f"{rig_name} with its identified model: {name} normalised peak error "
-            f"{100 * row[name]:.2f} %, expected <= {100 * bound:g} %"
+            f"{100 * row[name]:.2f} %, expected <= {100 * bound:.2f} %"
         )
 
 
