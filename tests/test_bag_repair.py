@@ -468,3 +468,22 @@ def test_a_footer_whose_summary_start_is_not_the_summary_is_caught(
     assert report.finished and not report.summary_ok, report.format()
     assert report.status == bag_repair.DAMAGED, report.format()
     assert "summary is damaged" in report.format(), report.format()
+
+
+def test_an_unknown_record_with_nothing_after_it_is_reported_where_it_is(
+    source: Path, tmp_path: Path
+) -> None:
+    # The file cut after five chunks and an unknown record (opcode 0xee, well framed) written
+    # there: nothing readable follows it, and the report says so at its offset.
+    chunks = _chunks(source)
+    damaged, file = _damaged_copy(source, tmp_path, "unknown")
+    at = chunks[5].chunk_start_offset
+    data = file.read_bytes()[:at]
+    file.write_bytes(data + bytes([0xEE]) + struct.pack("<Q", 16) + bytes(16))
+    report = bag_repair.check_bag(damaged)
+    assert report.status == bag_repair.DAMAGED and not report.finished, report.format()
+    (problem,) = report.corrupt
+    assert problem.offset == at == report.first_corrupt_offset, report.format()
+    assert problem.reason == "unknown record opcode 0xee; nothing readable after it"
+    assert report.n_chunks_intact == 5
+    assert f"first corrupt offset: {at}" in report.format()

@@ -262,3 +262,45 @@ def test_a_remote_bind_needs_a_token_of_at_least_16_characters(length, accepted)
     else:
         with pytest.raises(ConfigError, match="at least 16 characters"):
             check_bind("0.0.0.0", token, True)
+
+
+def test_each_refused_cross_site_socket_is_counted(server: _Server):
+    """refused_messages (on the console's diagnostics) counts every refusal: two pages from
+    another site, two refusals."""
+    import aiohttp
+
+    for _ in range(2):
+        with pytest.raises(aiohttp.WSServerHandshakeError):
+            asyncio.run(_exchange(server.url("/ws"), [], origin="http://evil.example"))
+    assert server.server.refused_messages == 2
+
+
+def test_every_frame_to_a_stalled_client_is_delivered_or_counted_dropped(server: _Server):
+    """A client that reads nothing while N frames are broadcast, then reads until a last marker
+    frame: each frame either reached it or is counted in dropped_frames (the console's
+    diagnostics), so dropped_frames = N + 1 - (frames received, marker included)."""
+    import aiohttp
+
+    from ros_nodes.console.server import CLIENT_QUEUE_FRAMES
+
+    n = CLIENT_QUEUE_FRAMES * 20
+
+    async def stall_then_read() -> int:
+        async with (
+            aiohttp.ClientSession() as session,
+            session.ws_connect(server.url("/ws")) as ws,
+        ):
+            await ws.receive(timeout=10)  # hello; then read nothing until all are sent
+            for i in range(n):
+                server.server.broadcast(f"{i:06d}" + "x" * 60000)
+            server.server.broadcast("end")  # fanned out after them (one loop, FIFO)
+            received = 0
+            while True:
+                message = await ws.receive(timeout=10)
+                assert message.type == aiohttp.WSMsgType.TEXT, message
+                received += 1
+                if message.data == "end":
+                    return received
+
+    received = asyncio.run(stall_then_read())
+    assert server.server.dropped_frames == n + 1 - received > 0
