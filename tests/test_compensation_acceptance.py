@@ -38,7 +38,7 @@ def setup():
     return config, build_parts(config), tunnel_parts(config)
 
 
-def _servo_phase_error_s(servo) -> float:  # type: ignore[no-untyped-def]
+def _servo_phase_error_s(servo) -> float:
     """Timing error of a compensator that assumes the servo's natural frequency 5 % low.
 
     Below its natural frequency a position servo with velocity feedforward ``k_v``,
@@ -125,7 +125,7 @@ def test_a_30_percent_wrong_model_stays_stable_but_loses_sync(setup) -> None:
     assert radius <= 1 + GROWTH_TOLERANCE, radius
 
 
-def _critical_delay_s(config, parts, tunnel) -> float:  # type: ignore[no-untyped-def]
+def _critical_delay_s(config, parts, tunnel) -> float:
     """The smallest delay at which the loop's characteristic roots reach the unit circle, by the
     frequency-domain method (the loop broken at the platform's input, as for a Nyquist plot).
 
