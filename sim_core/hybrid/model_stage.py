@@ -77,11 +77,16 @@ class ModelStage:
         return self.kernel.state
 
     def command(self, verdict: str) -> None:
-        """The supervisor's command: the watchdog watches only while the loop tracks."""
-        if verdict == SetpointCommand.TRACK:
-            self.watchdog.resume()
-        else:  # the loop is open: the platform follows the stop, not the target
-            self.watchdog.pause()
+        """The supervisor's command: the watchdog and the fidelity estimator watch only while
+        the loop tracks."""
+        closed = verdict == SetpointCommand.TRACK
+        for watcher in (self.watchdog, self.fidelity):
+            if watcher is None:
+                continue
+            if closed:
+                watcher.resume()
+            else:  # the loop is open: the platform follows the stop, not the target
+                watcher.pause()
 
     def step(self, t_s: float, inp: tuple[FloatArray, Motion]) -> tuple[Motion, KernelStatus]:
         wrench, measured = inp

@@ -26,6 +26,9 @@ each tick; the **verdict** compares the root moment's estimate with the run's to
 ``fidelity.fault_bound`` while the root moment has grown beyond ``fidelity.moment_floor_nm`` (so
 the start of a run, with nothing yet to compare, cannot trip it).
 
+Like the synchronisation watchdog, the estimator watches the loop only while it is closed: a stop
+or a brake (the supervisor's command no longer ``track``) freezes it (:meth:`pause`).
+
 Besides, per axis, the **frequency evaluation index** of the measured against the wanted motion
 (after Christenson, Dyke et al.'s assessment measures of hybrid simulation): for
 ``m(t) = A w(t - tau)`` with small ``tau``, ``m ~ A w - A tau w'``, so the least-squares fit of
@@ -144,6 +147,15 @@ class FidelityEstimator:
         self._previous_wanted = np.zeros(2)
         self.fault_at_s: float | None = None
         self.error_motion = np.zeros(6)
+        self.paused = False
+
+    def pause(self) -> None:
+        """The loop is open (a stop, a brake: the platform follows the stop, not the target):
+        the estimates are frozen until :meth:`resume`."""
+        self.paused = True
+
+    def resume(self) -> None:
+        self.paused = False
 
     def step(
         self, t_s: float, inp: tuple[Motion, Motion, FloatArray, FloatArray | None]
@@ -157,7 +169,7 @@ class FidelityEstimator:
         wanted[:, 0] = self._targets[(k - lead_h) % size, :, 0]
         wanted[:, 1] = self._targets[(k - lead_p) % size, :, 1]
         self._targets[k % size] = target
-        if not (np.isfinite(measured).all() and np.isfinite(wrench).all()):
+        if self.paused or not (np.isfinite(measured).all() and np.isfinite(wrench).all()):
             return self.root_moment, self.fault_at_s is not None
         # the motion error: the correction's (c) minus the tracking error (e)
         error = (measured - wanted).reshape(-1)  # -e, rows pos/vel/acc x axes, flattened
