@@ -85,6 +85,10 @@ class AeroelasticModel(Node):
         self._config = base.with_sections(self._config, sections)
         self._stage.command(self._command)  # a new stage keeps the run's command
 
+    @property
+    def _status_message(self) -> str:
+        return self._stage.fault or "configured"
+
     def _report(self, message: str, level: convert.DiagnosticLevel) -> None:
         values: dict[str, object] = {
             "lifecycle": "configured",
@@ -101,6 +105,9 @@ class AeroelasticModel(Node):
     def _on_command(self, msg: String) -> None:
         self._command = msg.data
         self._stage.command(msg.data)
+        if self._stage.steps:  # a stop freezes the figures: report them at once (the summary's)
+            values = {"steps": self._stage.steps, **self._stage.values()}
+            self.diagnostics.update(self.diagnostics.level, self._status_message, values, now=True)
 
     def _on_measured(self, data: bytes) -> None:
         stamp_ns, problem = wire_io.motion_from_cdr(data, self._motion)

@@ -44,7 +44,9 @@ from msgs_py import topics
 from msgs_py.bag import is_finished, mcap_file, read_bag
 from ros_nodes import names, run_plots
 from ros_nodes.figures import render
+from sim_core.run.fidelity import fidelity_summary
 from sim_core.run.modes import ClockMode
+from sim_core.run.states import RunState
 from sim_core.run.timebase import NS_PER_S, S_PER_NS, s_to_ns
 
 ENDED_TEST = (names.STOPPING, *names.ENDED)
@@ -381,9 +383,13 @@ def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
     timing = _platform_timing(run)
     if timing is not None:
         summary["platform_timing"] = timing
-    estimates = adaptive_estimates(getattr(run, "node_values", {}).get(names.SETPOINT, {}))
+    node_values = getattr(run, "node_values", {})
+    estimates = adaptive_estimates(node_values.get(names.SETPOINT, {}))
     if estimates:
         summary["compensation"] = estimates
+    fidelity = fidelity_summary(node_values.get(names.MODEL, {}))
+    if fidelity is not None:  # the model stage's own estimate (sim_core.run.fidelity)
+        summary["fidelity"] = fidelity
     summary["test_time_s"] = summary.get("j_metrics_window_s")
     events = {
         "t0_ns": int(signals["stamp_ns"][0]) if signals else 0,
@@ -452,6 +458,21 @@ def format_summary(summary: dict[str, Any]) -> str:
         f"run: {summary['mode']} on the {summary['clock']} clock, ended {summary['final_state']}"
         + (f" ({summary['reason']})" if summary.get("reason") else ""),
     ]
+    fidelity = summary.get("fidelity")
+    if fidelity:
+        est = fidelity["estimated_error"]
+        verdict = "within" if fidelity["within_tolerance"] else "OUT OF"
+        if not fidelity["within_tolerance"] and summary["final_state"] == RunState.DONE:
+            lines.append(
+                f"  OUT OF TOLERANCE: the run's own estimate of its root-moment error is "
+                f"{100 * est['moment_x_nm']:.1f} %, beyond the tolerance of "
+                f"{100 * fidelity['tolerance']:g} %"
+            )
+        lines.append(
+            f"  fidelity (the run's own estimate): root moment {100 * est['moment_x_nm']:.2f} %, "
+            f"heave {100 * est['heave_m']:.2f} %, pitch {100 * est['pitch_rad']:.2f} %: "
+            f"{verdict} tolerance {100 * fidelity['tolerance']:g} %"
+        )
     if "cycles" in summary:
         lines += _cycle_lines(summary)
         latency = summary.get("latency_balance_stamp_to_setpoint_publish")

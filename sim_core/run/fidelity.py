@@ -38,7 +38,9 @@ Besides, per axis, the **frequency evaluation index** of the measured against th
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -262,35 +264,51 @@ class FidelityEstimator:
         return Trip("fidelity", "run", detail, s_to_ns(self.fault_at_s))
 
     def values(self) -> dict[str, object]:
-        """The figures as /diagnostics, the bag and the summary carry them."""
+        """The figures as /diagnostics and the bag carry them (fractions, s; exact floats)."""
         heave, pitch = self.motion()
         amp, delay = self.amplitude(), self.delay_s()
         verdict = "within tolerance" if self.within_tolerance() else "OUT OF TOLERANCE"
         return {
-            "fidelity_root_moment_pct": round(100 * self.root_moment, 3),
-            "fidelity_heave_pct": round(100 * float(heave), 3),
-            "fidelity_pitch_pct": round(100 * float(pitch), 3),
-            "fidelity_tolerance_pct": round(100 * self.config.tolerance, 3),
+            "fidelity_root_moment": self.root_moment,
+            "fidelity_heave": float(heave),
+            "fidelity_pitch": float(pitch),
+            "fidelity_tolerance": self.config.tolerance,
             "fidelity_verdict": verdict,
-            "fidelity_delay_heave_ms": round(1e3 * float(delay[0]), 3),
-            "fidelity_delay_pitch_ms": round(1e3 * float(delay[1]), 3),
-            "fidelity_amplitude_heave": round(float(amp[0]), 4),
-            "fidelity_amplitude_pitch": round(float(amp[1]), 4),
+            "fidelity_delay_heave_s": float(delay[0]),
+            "fidelity_delay_pitch_s": float(delay[1]),
+            "fidelity_amplitude_heave": float(amp[0]),
+            "fidelity_amplitude_pitch": float(amp[1]),
+            "fidelity_fault_bound": self.config.fault_bound,
         }
 
     def summary(self) -> dict[str, object]:
-        """The ``fidelity`` section of a run summary."""
-        heave, pitch = self.motion()
-        return {
-            "estimated_error": {
-                "moment_x_nm": self.root_moment,
-                "heave_m": float(heave),
-                "pitch_rad": float(pitch),
-            },
-            "tolerance": self.config.tolerance,
-            "within_tolerance": self.within_tolerance(),
-            "equivalent_delay_s": [float(d) for d in self.delay_s()],
-            "amplitude_ratio": [float(a) for a in self.amplitude()],
-            "fault_bound": self.config.fault_bound,
-            "faulted_at_s": self.fault_at_s,
-        }
+        """The ``fidelity`` section of a run summary (:func:`fidelity_summary` of the values)."""
+        out = fidelity_summary({k: str(v) for k, v in self.values().items()})
+        assert out is not None
+        out["faulted_at_s"] = self.fault_at_s
+        return out
+
+
+def fidelity_summary(values: Mapping[str, str]) -> dict[str, Any] | None:
+    """The ``fidelity`` section of a run summary from the estimator's :meth:`values` as
+    /diagnostics carries them (strings), the same offline and on ROS; ``None`` without them."""
+    if "fidelity_root_moment" not in values:
+        return None
+
+    def number(key: str) -> float:
+        return float(values[key])
+
+    tolerance = number("fidelity_tolerance")
+    root_moment = number("fidelity_root_moment")
+    return {
+        "estimated_error": {
+            "moment_x_nm": root_moment,
+            "heave_m": number("fidelity_heave"),
+            "pitch_rad": number("fidelity_pitch"),
+        },
+        "tolerance": tolerance,
+        "within_tolerance": root_moment <= tolerance,
+        "equivalent_delay_s": [number("fidelity_delay_heave_s"), number("fidelity_delay_pitch_s")],
+        "amplitude_ratio": [number("fidelity_amplitude_heave"), number("fidelity_amplitude_pitch")],
+        "fault_bound": number("fidelity_fault_bound"),
+    }
