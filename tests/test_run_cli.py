@@ -43,6 +43,23 @@ def test_the_main_job_command_runs_twice_each_run_in_its_own_directory(tmp_path:
         assert summary["final_state"] == "done" and is_finished(run), summary
     assert sorted(p.name for p in out.iterdir()) == sorted([runs[0].name, runs[1].name, "latest"])
     _replays(out / "latest")  # a compensated run (the default) replays too
+    _fidelity_as_offline(json.loads((runs[0] / "summary.json").read_text()))
+
+
+def _fidelity_as_offline(summary: dict) -> None:
+    """The run's own fidelity estimate over ROS is the offline loop's to 1e-6 (issue 18), and
+    within a factor 1.5 of the run's true error against free flight."""
+    from sim_core.config.run_config import load_run_config, with_changes
+    from sim_core.studies.simulation import simulate_hybrid
+
+    config = with_changes(load_run_config(), loop={"duration_s": DURATION_S})
+    offline = simulate_hybrid(config).summary["fidelity"]["estimated_error"]
+    ros = summary["fidelity"]["estimated_error"]
+    for name, value in offline.items():
+        assert ros[name] == pytest.approx(value, rel=1e-6, abs=1e-12), (name, ros, offline)
+    true = summary["j_metrics"]["vs_freeflight_moment_x_nm"]["normalized_peak_error"]
+    estimate = ros["moment_x_nm"]
+    assert true / 1.5 <= estimate <= 1.5 * true or abs(estimate - true) <= 0.015, (estimate, true)
 
 
 def test_feedforward_without_profile_plays_the_configs_free_flight(tmp_path: Path) -> None:
