@@ -86,8 +86,8 @@ def test_wrench_timeout_default_follows_the_clock() -> None:
 
 
 def test_the_offline_loop_follows_the_config_sections() -> None:
-    """simulate's loop takes its rules from the run config, as the nodes do (RunPolicy.of)."""
-    from sim_core.run.policy import RunPolicy
+    """simulate's loop takes its rules from the run config, as the nodes do (the builder)."""
+    from sim_core.hybrid.builder import LoopBuilder
 
     config = _with(
         supervisor={"fault_reaction": "return_to_neutral"},
@@ -95,7 +95,7 @@ def test_the_offline_loop_follows_the_config_sections() -> None:
         hold={"setpoint_timeout_s": 0.4},
         tracking={"tracking_n_consecutive": 9},
     )
-    policy = RunPolicy.of(config)
+    policy = LoopBuilder(config).policy
     assert policy.supervisor.fault_reaction == "return_to_neutral"
     assert policy.guard.target_timeout_s == 0.3
     assert policy.hold.setpoint_timeout_s == 0.4

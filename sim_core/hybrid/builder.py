@@ -81,7 +81,10 @@ class LoopBuilder:
     ) -> None:
         self.config = config
         self.period_s = config.loop.period_s
-        self.policy = policy or RunPolicy.of(config)
+        self.policy = policy or RunPolicy(
+            config.supervisor, config.guard, config.hold, config.tracking
+        )
+        """The rules of the run: the config's sections, as the nodes of a ROS run take them."""
         self._parts = parts
         self._specimen_parts = specimen_parts
         compensation = config.compensation

@@ -19,8 +19,9 @@ at the interface, to first order in each (the loop's feedback of these errors is
 The hybrid motion is then ``m - x_s = c - e`` and the root loads, through the model's
 platform-mounted wing ``W`` (motion in, wrench out), ``M_x - M_x,s = W[c - e]``. The estimates
 are normalised peak errors, as the figures against free flight
-(:func:`sim_core.studies.metrics.compare`): ``max |dM_x| / max |M_x - M_x(0)|`` over the run,
-and the same for heave and pitch against the measured motion. Every axis and figure is updated
+(:func:`sim_core.studies.metrics.compare`): ``max |dM_x| / max |M_x - M_x(0) - dM_x|`` over the
+run (the denominator the free flight's peak as the run sees it: what was measured less its
+estimated error), and the same for heave and pitch. Every axis and figure is updated
 each tick; the **verdict** compares the root moment's estimate with the run's tolerance
 (``fidelity.tolerance``), and the detector latches a fault once the estimate exceeds
 ``fidelity.fault_bound`` while the root moment has grown beyond ``fidelity.moment_floor_nm`` (so
@@ -191,9 +192,10 @@ class FidelityEstimator:
         mx = float(wrench[self._mx_index])
         if self._mx0 is None:
             self._mx0 = mx
-        self.peak_moment_nm = max(self.peak_moment_nm, abs(mx - self._mx0))
+        # normalised by the free flight the run stands for: what was measured less its error
+        self.peak_moment_nm = max(self.peak_moment_nm, abs(mx - self._mx0 - d_mx))
         self.peak_moment_error_nm = max(self.peak_moment_error_nm, abs(d_mx))
-        np.maximum(self.peak_motion, np.abs(measured[0]), out=self.peak_motion)
+        np.maximum(self.peak_motion, np.abs(measured[0] - error[:2]), out=self.peak_motion)
         np.maximum(self.peak_motion_error, np.abs(error[:2]), out=self.peak_motion_error)
         self._frequency_index(wanted, measured)
         estimate = self.root_moment

@@ -3,24 +3,21 @@
 :class:`RunPolicy` holds one typed, frozen config per rule (the supervisor's state machine, the
 envelope guard, the platform's command hold, the following-error watchdog). Each is a section of
 the run config (``supervisor``, ``guard``, ``hold``, ``tracking``; ``overrun`` for the realtime
-platform): the offline loop takes them from the config (:meth:`RunPolicy.of`), each node declares
-its part as parameters under the same names (``guard.stopping_time_s``), so an offline run and a
-ROS run of the same config follow the same rules.
+platform): the offline loop takes them from the config (``policy`` of
+:class:`sim_core.hybrid.builder.LoopBuilder`), each node declares its part as parameters under
+the same names (``guard.stopping_time_s``), so an offline run and a ROS run of the same config
+follow the same rules.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 from sim_core.config.schema import Validated, param
 from sim_core.run.guard import GuardConfig
 from sim_core.run.hold import HoldConfig
 from sim_core.run.supervisor import SupervisorConfig
 from sim_core.run.watchdog import OverrunWatchdog, TrackingWatchdog
-
-if TYPE_CHECKING:
-    from sim_core.config.run_config import RunConfig
 
 
 @dataclass(frozen=True)
@@ -76,8 +73,3 @@ class RunPolicy:
     guard: GuardConfig = field(default_factory=GuardConfig)
     hold: HoldConfig = field(default_factory=HoldConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
-
-    @classmethod
-    def of(cls, config: RunConfig) -> RunPolicy:
-        """The rules of ``config``'s sections, as the nodes of a ROS run of it take them."""
-        return cls(config.supervisor, config.guard, config.hold, config.tracking)
