@@ -3,7 +3,8 @@
 Subscribes ``/platform/setpoint``, publishes ``/platform/joint_states`` and ``/platform/measured``
 with the same stamp, once per tick: on a steady timer at the loop period on a fixed grid
 (:class:`sim_core.run.timebase.TickGrid`, realtime), or when ``/clock`` and the setpoint allow
-(:class:`sim_core.run.platform_ticks.PlatformTicks`, lockstep). Its parameters are the run
+(:class:`sim_core.run.platform_ticks.PlatformTicks`, lockstep): each tick steps the stage and
+publishes the state. Its parameters are the run
 config's ``platform``, ``loop``, ``hold``, ``tracking`` and ``overrun`` sections, settable while
 the node is not active; each fault is an ERROR on /diagnostics. The rules: docs/design.md,
 "Motion platform".
@@ -11,17 +12,19 @@ the node is not active; each fault is an ERROR on /diagnostics. The rules: docs/
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
-from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
-from msgs_py import convert, qos, topics
+from msgs_py import convert, qos, topics, wire
 from ros_nodes import base, names, wire_io
-from ros_nodes.platform_drive import PlatformDrive
 from ros_nodes.tunables import Tunables
 from sim_core.config.run_config import RunConfig
 from sim_core.errors import HybridTunnelError
+from sim_core.hybrid.builder import LoopBuilder
 from sim_core.run.modes import ClockMode
 from sim_core.run.platform_stage import PlatformStage
 from sim_core.run.platform_ticks import PlatformTicks
@@ -31,7 +34,7 @@ from sim_core.run.watchdog import OverrunWatchdog
 _SECTIONS = ("platform", "loop", "hold", "tracking", "overrun")
 
 
-class MotionPlatform(PlatformDrive):
+class MotionPlatform(LifecycleNode):
     """The simulated heave-pitch platform."""
 
     def __init__(self, *, node_name: str = names.PLATFORM, **kwargs: object) -> None:
@@ -113,11 +116,9 @@ class MotionPlatform(PlatformDrive):
     def _build(self, config: RunConfig, *, dry_run: bool = False) -> None:
         """The stage (command hold, servo axes, following error) and the overrun watchdog of
         ``config`` (``dry_run``: only validate)."""
-        period_s = config.loop.period_s
-        subject = topics.PLATFORM_SETPOINT
-        stage = PlatformStage(
-            config.platform, period_s, config.hold, config.tracking, subject=subject
-        )
+        build = LoopBuilder(config)
+        period_s = build.period_s
+        stage = build.platform(subject=topics.PLATFORM_SETPOINT)
         overrun = config.overrun.watchdog(period_s)
         if dry_run:
             return
@@ -174,6 +175,61 @@ class MotionPlatform(PlatformDrive):
         self._ticks.setpoint(stamp_ns)
         if self.clock_mode == ClockMode.LOCKSTEP:
             self._lockstep_tick()
+
+    # --- the ticks: what drives them, and one tick ------------------------------------------
+
+    def _latch(self, fault: str) -> None:
+        assert self._stage is not None
+        if self._stage.latch(fault):
+            self.get_logger().error(fault)
+            self._report("active" if self._active else "inactive")
+
+    def _on_clock(self, msg: Clock) -> None:
+        if self._ticks.clock(convert.clock_from_msg(msg), self._steady.now().nanoseconds):
+            self._measured_pub.publish(self._measured_cdr)  # our first state was lost: again
+        self._lockstep_tick()
+
+    def _on_timer(self) -> None:
+        steady_ns = self._steady.now().nanoseconds
+        assert self._overrun is not None
+        trip = self._overrun.tick(steady_ns)
+        if trip is not None:  # told in run time: the steady time since the first tick
+            trip = dataclasses.replace(trip, stamp_ns=self._ticks.run_ns(steady_ns))
+            self._latch(f"{trip.watchdog}: {trip.message}")
+        if self._grid is None:
+            self._grid = TickGrid(self._ticks.period_ns, base.now_ns(self), steady_ns)
+            self._tick(self._grid.stamp_ns(0))
+            return
+        for k in self._grid.due(steady_ns):
+            self._tick(self._grid.stamp_ns(k))
+
+    def _lockstep_tick(self) -> None:
+        """Tick 0 waits until every reader of the state topics is matched to its writer (the
+        next /clock, re-sent while it waits, tries again); the others as the ticks allow."""
+        stamp_ns = self._ticks.due() if self._active else None
+        if stamp_ns is not None and (self._ticks.k or base.readers_matched(self, self._state_pubs)):
+            self._tick(stamp_ns)
+
+    def _tick(self, stamp_ns: int) -> None:
+        assert self._stage is not None
+        motion, ticks = self._motion, self._ticks
+        first = ticks.k == 0
+        steady_ns = self._steady.now().nanoseconds if first or ticks.origin_ns is None else 0
+        run_time_s, age = ticks.start(stamp_ns, steady_ns)
+        if first:
+            motion[:] = 0.0
+        else:
+            fault = self._stage.fault
+            motion[:] = self._stage.step(run_time_s, age)[0]
+            if self._stage.fault != fault:
+                self.get_logger().error(self._stage.fault)
+                self._report("active")
+        self._measured_cdr = wire.MOTION.encode(motion, stamp_ns)
+        self._joint_state_pub.publish(wire.JOINT_STATE.encode(motion[0], motion[1], stamp_ns))
+        self._measured_pub.publish(self._measured_cdr)
+        ticks.done(stamp_ns, self._steady.now().nanoseconds if first else 0)
+        if ticks.k % 500 == 0:
+            self.diagnostics.set_values(self._values())
 
 
 def main(args: list[str] | None = None) -> int:

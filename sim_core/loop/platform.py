@@ -460,7 +460,7 @@ class _Axis:
 
     def __init__(self, servo: ServoAxisConfig, limits: AxisLimits, period_s: float) -> None:
         self.ideal = servo.model == "ideal"
-        self.dt = period_s
+        self.period_s = period_s
         self.n_delay = round(servo.delay_s / period_s)
         self.varying = servo.delay_varies
         n_buffer = self.n_delay + 1
@@ -587,7 +587,7 @@ class _Axis:
         a = self.wn2 * (xd - x) + self.c_v * (self.kv * vd - v) + self.ka * ad_
         saturated = False
         lim = self.limits
-        dt = self.dt
+        dt = self.period_s  # the symbol of the equations below
         a_mean = (v - v0) / dt
         if abs(a_mean) > lim.max_acceleration:
             a = math.copysign(lim.max_acceleration, a_mean)
@@ -699,7 +699,7 @@ class Platform:
         delay_variation_period_s) + delay_jitter_s u`` over the period, ``t`` the time since the
         reset and ``u`` uniform in [0, 1) (drawn for both axes every tick)."""
         servo = self._servos[axis]
-        dt = self._axes[axis].dt
+        dt = self._axes[axis].period_s
         phase = 2.0 * math.pi * self._k * dt / servo.delay_variation_period_s
         delay_s = (
             servo.delay_s

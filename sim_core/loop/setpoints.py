@@ -132,7 +132,7 @@ class _Axis:
 
     def __init__(self, limits: AxisLimits, config: SetpointConfig, period_s: float) -> None:
         self.lim = limits
-        self.dt = period_s
+        self.period_s = period_s
         scale = 1.0 - config.limit_margin
         self.v_plan = limits.max_velocity * scale
         self.a_plan = limits.max_acceleration * scale
@@ -143,11 +143,11 @@ class _Axis:
         self.edge_margin = 1e-9 * (limits.stroke_max - limits.stroke_min)
         self.retry_scale = config.retry_limit_scale
         self.neutral_scale = config.neutral_limit_scale
-        self.otg = Ruckig(1, self.dt)
+        self.otg = Ruckig(1, self.period_s)
         self.inp = InputParameter(1)
         # A target is the state wanted one period ahead: reach it at t + dt, not earlier (an
         # earlier arrival would extrapolate past it), unless the limits need longer.
-        self.inp.minimum_duration = self.dt
+        self.inp.minimum_duration = self.period_s
         self._set_plan_limits(1.0)
         self.scratch = Trajectory(1)
         self.committed = Trajectory(1)
@@ -181,7 +181,7 @@ class _Axis:
             return False
         if abs(v) > lim.max_velocity or abs(a) > lim.max_acceleration:
             return False
-        if abs(a - self.a) > lim.max_jerk * self.dt:
+        if abs(a - self.a) > lim.max_jerk * self.period_s:
             return False
         if abs(v) + a * a / (2.0 * self.j_plan) > lim.max_velocity:
             return False  # the stop (or any motion) from here would exceed V
@@ -230,11 +230,11 @@ class _Axis:
     def brake_step(self) -> None:
         """One period of the jerk-limited stop from the current state (safe by the invariant)."""
         segments = stop_segments(self.v, self.a, self.a_plan, self.j_plan)
-        if stop_duration(segments) <= self.dt:
+        if stop_duration(segments) <= self.period_s:
             p, _, _ = stop_state_at(self.p, self.v, self.a, segments, math.inf)
             v = a = 0.0
         else:
-            p, v, a = stop_state_at(self.p, self.v, self.a, segments, self.dt)
+            p, v, a = stop_state_at(self.p, self.v, self.a, segments, self.period_s)
         self._accept(p, v, a)
         self.committed_valid = False
 
@@ -275,15 +275,15 @@ class _Axis:
             ok = self._calculate(p_c, v_c, a_c)
             self._set_plan_limits(1.0)
         if ok:
-            if v_c == 0.0 and a_c == 0.0 and self.scratch.duration <= self.dt:
+            if v_c == 0.0 and a_c == 0.0 and self.scratch.duration <= self.period_s:
                 p, v, a = p_c, 0.0, 0.0  # a rest target reached within the period: no round-off
             else:
-                (p,), (v,), (a,) = self.scratch.at_time(self.dt)[:3]
+                (p,), (v,), (a,) = self.scratch.at_time(self.period_s)[:3]
             if self.admissible(p, v, a):
                 self._accept(p, v, a)
                 self.scratch, self.committed = self.committed, self.scratch
                 self.committed_valid = True
-                self.committed_time = self.dt
+                self.committed_time = self.period_s
                 if error:
                     return SetpointStatus.RUCKIG_ERROR_RECOVERED, changed
                 return (SetpointStatus.CLAMPED if changed else SetpointStatus.OK), changed
@@ -291,7 +291,7 @@ class _Axis:
                 self.brake_step()
                 return SetpointStatus.STROKE_BRAKING, changed
         if self.committed_valid:
-            t = self.committed_time + self.dt
+            t = self.committed_time + self.period_s
             (p,), (v,), (a,) = self.committed.at_time(t)[:3]
             if self.admissible(p, v, a):
                 self._accept(p, v, a)

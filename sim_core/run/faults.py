@@ -65,7 +65,7 @@ class FaultInjector:
             raise ConfigError(f"fault injection period_s = {period_s!r}: expected > 0 s")
         self.faults = faults
         self._half = 0.5 * period_s
-        self._period_s = period_s
+        self.period_s = period_s
 
     @property
     def active(self) -> bool:
@@ -83,7 +83,7 @@ class FaultInjector:
         if start < 0.0:
             return False
         first = start - self._half
-        return first <= t_s < first + self.faults.nan_wrench_count * self._period_s
+        return first <= t_s < first + self.faults.nan_wrench_count * self.period_s
 
     def target_heave(self, t_s: float) -> float | None:
         """The injected heave target position of this tick, or ``None``."""

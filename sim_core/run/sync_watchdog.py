@@ -89,7 +89,7 @@ class SyncWatchdog:
         self._window = max(1, round(window_s / period_s))
         self._ratio, self._n_windows = ratio, n_windows
         self._floor = floor
-        self._period_s = period_s
+        self.period_s = period_s
         self._energy_ratio, self._energy_floor = energy_ratio, energy_floor
         self.tracking_indicator = np.zeros(2)
         """Per axis, the area enclosed by measured against wanted position (module docstring)."""
@@ -251,12 +251,12 @@ class SyncWatchdog:
             self._step_sq[slot][axis] = self._sum_dw2[axis]
             fed = sum(row[axis] for row in self._fed)
             mean_sq = sum(row[axis] for row in self._wanted_sq) / span
-            rate_sq = sum(row[axis] for row in self._step_sq) / span / self._period_s**2
-            scale = span * self._period_s * math.sqrt(mean_sq * rate_sq)
+            rate_sq = sum(row[axis] for row in self._step_sq) / span / self.period_s**2
+            scale = span * self.period_s * math.sqrt(mean_sq * rate_sq)
             self.energy_lag[axis] = fed / scale if scale > 0.0 else 0.0
             growing = (
                 self._windows >= self._n_windows
-                and fed > self._energy_floor[axis] * span * self._period_s
+                and fed > self._energy_floor[axis] * span * self.period_s
                 and fed > self._energy_ratio * scale
             )
             if growing and self.energy_growth_at_s is None:

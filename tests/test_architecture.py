@@ -1,0 +1,169 @@
+"""The house's structure, checked: no import circle, the tick composed in one place, nodes that
+only move messages (issue "One tick, built once")."""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Iterator
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+PACKAGES = ("sim_core", "msgs_py", "ros_nodes")
+
+BUILT_ONLY_BY_THE_BUILDER = (
+    "LoadSourceKernel",
+    "ModelKernel",
+    "PredictiveModel",
+    "SyncWatchdog",
+    "FidelityEstimator",
+    "SetpointGuard",
+    "CommandCompensator",
+    "AdaptiveEstimator",
+    "PlatformStage",
+    "ModelStage",
+    "SetpointStage",
+)
+"""The tick's stages and the rules stepped with them: constructed in sim_core.hybrid.builder
+only (tests and benchmarks may build them alone). The supervisor's state machine is the
+supervisor node's own (built with its callbacks)."""
+
+BUILDER = "sim_core/hybrid/builder.py"
+
+
+def _modules() -> dict[str, Path]:
+    found = {}
+    for package in PACKAGES:
+        for path in (REPO / package).rglob("*.py"):
+            parts = path.relative_to(REPO).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            found[name] = path
+    return found
+
+
+def _imports(path: Path, modules: dict[str, Path]) -> Iterator[str]:
+    """Every project module ``path`` imports, at load time or in a function alike."""
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            yield from (alias.name for alias in node.names if alias.name in modules)
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            if node.module in modules:
+                yield node.module
+            for alias in node.names:
+                if f"{node.module}.{alias.name}" in modules:
+                    yield f"{node.module}.{alias.name}"
+
+
+def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_the_circle_finder_sees_a_circle() -> None:
+    assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert _circles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_import_circle() -> None:
+    """Counting the imports inside functions too (an import moved into a function to dodge a
+    circle is still one)."""
+    modules = _modules()
+    graph = {name: set(_imports(path, modules)) - {name} for name, path in modules.items()}
+    assert _circles(graph) == []
+
+
+def _constructions(path: Path) -> Iterator[tuple[str, int]]:
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Call):
+            func = node.func
+            name = func.id if isinstance(func, ast.Name) else getattr(func, "attr", "")
+            if name in BUILT_ONLY_BY_THE_BUILDER:
+                yield name, node.lineno
+
+
+def test_the_tick_is_built_by_the_builder_alone() -> None:
+    """The stages, the synchronisation watchdog and the fidelity estimator are constructed in
+    one module: HybridLoop, the nodes and the replay take them from it."""
+    elsewhere = [
+        f"{path.relative_to(REPO)}:{line} {name}("
+        for package in PACKAGES
+        for path in (REPO / package).rglob("*.py")
+        if path.relative_to(REPO).as_posix() != BUILDER
+        for name, line in _constructions(path)
+    ]
+    assert elsewhere == []
+    built = {name for name, _ in _constructions(REPO / BUILDER)}
+    assert built == set(BUILT_ONLY_BY_THE_BUILDER), built
+
+
+def test_the_step_sequences_live_in_one_module_each() -> None:
+    """The setpoint sequence (guard, then the estimator's observe, then the command stage) and
+    the model sequence (model, injected heave, watchdog, fidelity, latch) are written once."""
+    observe, latch = [], []
+    for package in PACKAGES:
+        for path in (REPO / package).rglob("*.py"):
+            tree = ast.parse(path.read_text(encoding="utf-8"))
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+                    closed = any(k.arg == "closed" for k in node.keywords)
+                    if node.func.attr == "observe" and closed:  # the command stage's
+                        observe.append(path.relative_to(REPO).as_posix())
+                    if node.func.attr == "target_heave":
+                        latch.append(path.relative_to(REPO).as_posix())
+    assert set(observe) == {"sim_core/hybrid/setpoint_stage.py"}, observe
+    assert set(latch) == {"sim_core/hybrid/model_stage.py"}, latch
+
+
+def test_nodes_hold_no_stubs() -> None:
+    """Nodes are composed, not inheritance pairs with stubs to fill in."""
+    stubs = [
+        str(path.relative_to(REPO))
+        for path in (REPO / "ros_nodes").rglob("*.py")
+        if "NotImplementedError" in path.read_text(encoding="utf-8")
+    ]
+    assert stubs == []
+
+
+def test_the_stages_have_one_name_for_the_period() -> None:
+    """``period_s`` everywhere in the stages and the rules: never ``dt`` or ``period`` alone."""
+    offenders = []
+    for folder in ("sim_core/loop", "sim_core/run", "sim_core/hybrid"):
+        for path in (REPO / folder).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.FunctionDef) and node.name == "__init__":
+                    names = {a.arg for a in node.args.args + node.args.kwonlyargs}
+                    if names & {"dt", "period", "period_ms"}:
+                        offenders.append(f"{path.relative_to(REPO)}:{node.lineno}")
+                if isinstance(node, ast.Attribute) and node.attr in ("dt", "_dt", "_period_s"):
+                    if isinstance(node.value, ast.Name) and node.value.id == "self":
+                        offenders.append(f"{path.relative_to(REPO)}:{node.lineno} self.{node.attr}")
+    assert offenders == []
