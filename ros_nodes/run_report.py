@@ -44,7 +44,7 @@ from msgs_py import topics
 from msgs_py.bag import is_finished, mcap_file, read_bag
 from ros_nodes import names, run_plots
 from ros_nodes.figures import render
-from sim_core.run.fidelity import fidelity_summary
+from sim_core.run.fidelity import fidelity_summary, judged
 from sim_core.run.modes import ClockMode
 from sim_core.run.states import RunState
 from sim_core.run.timebase import NS_PER_S, S_PER_NS, s_to_ns
@@ -389,7 +389,7 @@ def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
         summary["compensation"] = estimates
     fidelity = fidelity_summary(node_values.get(names.MODEL, {}))
     if fidelity is not None:  # the model stage's own estimate (sim_core.run.fidelity)
-        summary["fidelity"] = fidelity
+        summary["fidelity"] = judged(fidelity, str(run.state))
     summary["test_time_s"] = summary.get("j_metrics_window_s")
     events = {
         "t0_ns": int(signals["stamp_ns"][0]) if signals else 0,
@@ -461,7 +461,6 @@ def format_summary(summary: dict[str, Any]) -> str:
     fidelity = summary.get("fidelity")
     if fidelity:
         est = fidelity["estimated_error"]
-        verdict = "within" if fidelity["within_tolerance"] else "OUT OF"
         if not fidelity["within_tolerance"] and summary["final_state"] == RunState.DONE:
             lines.append(
                 f"  OUT OF TOLERANCE: the run's own estimate of its root-moment error is "
@@ -471,7 +470,7 @@ def format_summary(summary: dict[str, Any]) -> str:
         lines.append(
             f"  fidelity (the run's own estimate): root moment {100 * est['moment_x_nm']:.2f} %, "
             f"heave {100 * est['heave_m']:.2f} %, pitch {100 * est['pitch_rad']:.2f} %: "
-            f"{verdict} tolerance {100 * fidelity['tolerance']:g} %"
+            f"{fidelity['verdict']} (tolerance {100 * fidelity['tolerance']:g} %)"
         )
     if "cycles" in summary:
         lines += _cycle_lines(summary)

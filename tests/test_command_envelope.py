@@ -10,10 +10,11 @@ import dataclasses
 import numpy as np
 import pytest
 
+from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.loop.compensation.command import CommandCompensator, CommandStatus
 from sim_core.loop.compensation.config import CompensationConfig
-from sim_core.loop.platform import AxisLimits, Platform, PlatformConfig, ServoAxisConfig
-from sim_core.loop.platform_model import AssumedPlatform
+from sim_core.loop.platform_config import AxisLimits, PlatformConfig, ServoAxisConfig
+from sim_core.loop.simulated_platform import Platform
 
 DT = 0.001
 DELAY_S = 0.012

@@ -19,7 +19,7 @@ import pytest
 
 from sim_core.config.run_config import load_run_config, with_changes
 from sim_core.loop.compensation.config import CompensationConfig
-from sim_core.loop.platform import PlatformConfig
+from sim_core.loop.platform_config import PlatformConfig
 from sim_core.model.assembly import build_parts
 from sim_core.studies.compensated_stability import (
     GROWTH_TOLERANCE,

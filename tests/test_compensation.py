@@ -12,11 +12,12 @@ import pytest
 from sim_core.config.run_config import load_run_config, run_config_from_mapping
 from sim_core.config.schema import to_mapping
 from sim_core.errors import ConfigError
+from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.loop.compensation.adaptive import AdaptiveEstimator
 from sim_core.loop.compensation.command import CommandCompensator
 from sim_core.loop.compensation.config import CompensationConfig
-from sim_core.loop.platform import Platform, PlatformConfig, ServoAxisConfig
-from sim_core.loop.platform_model import AssumedPlatform
+from sim_core.loop.platform_config import PlatformConfig, ServoAxisConfig
+from sim_core.loop.simulated_platform import Platform
 from sim_core.studies.simulation import simulate_hybrid
 
 DT = 0.001

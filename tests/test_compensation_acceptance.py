@@ -236,7 +236,7 @@ def test_the_model_platform_identify_fits_meets_the_bounds(setup, timing_bounds,
     before (issue 13's 30 % wrong start is replaced, not corrected). The bounds are IDENTIFIED's
     (timing_bounds): identification finds the delay within half a period and the natural
     frequency within 5 % (tests/test_identify.py), the budget those bounds allow."""
-    from sim_core.loop.platform import Platform
+    from sim_core.loop.simulated_platform import Platform
     from sim_core.studies.identify import identify, record_offline
     from sim_core.studies.multisine import ExcitationConfig, design_excitation
 

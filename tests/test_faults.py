@@ -31,7 +31,7 @@ from msgs_py import qos, topics
 from msgs_py.bag import is_finished, read_bag
 from ros_nodes import launcher, names
 from sim_core.config.run_config import load_run_config
-from sim_core.loop.platform import PlatformConfig
+from sim_core.loop.platform_config import PlatformConfig
 from sim_core.loop.setpoints import ENVELOPE_RTOL
 from tests.ros_harness import IDEAL_SERVO, NodeSet, run_cli, write_profile
 

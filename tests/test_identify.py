@@ -14,7 +14,8 @@ import pytest
 from scipy import signal
 
 from sim_core.errors import RecordError
-from sim_core.loop.platform import Platform, PlatformConfig
+from sim_core.loop.platform_config import PlatformConfig
+from sim_core.loop.simulated_platform import Platform
 from sim_core.studies.identify import (
     Record,
     check_fits,

@@ -1,4 +1,4 @@
-"""Tests of the simulated heave-pitch platform (sim_core.loop.platform).
+"""Tests of the simulated heave-pitch platform (sim_core.loop.simulated_platform).
 
 Reference values are analytic: the unit-step response of a second-order system
 ``x'' = wn^2 (1 - x) - 2 zeta wn x'`` from rest,
@@ -15,14 +15,8 @@ import pytest
 
 from sim_core.config.schema import from_mapping
 from sim_core.errors import ConfigError
-from sim_core.loop.platform import (
-    AxisLimits,
-    Platform,
-    PlatformConfig,
-    PlatformStatus,
-    ServoAxisConfig,
-    extrapolate_command,
-)
+from sim_core.loop.platform_config import AxisLimits, PlatformConfig, ServoAxisConfig
+from sim_core.loop.simulated_platform import Platform, PlatformStatus, extrapolate_command
 
 DT = 0.001
 

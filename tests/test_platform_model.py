@@ -1,4 +1,4 @@
-"""The assumed platform model (sim_core.loop.platform_model): validation, file round trip, closed
+"""The assumed platform model (sim_core.loop.assumed_platform): validation, file round trip, closed
 forms of its frequency response."""
 
 from __future__ import annotations
@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 from sim_core.errors import ConfigError
-from sim_core.loop.platform import PlatformConfig, ServoAxisConfig
-from sim_core.loop.platform_model import (
+from sim_core.loop.assumed_platform import (
     AssumedAxis,
     AssumedPlatform,
     assumed_platform_from_value,
     load_assumed_platform,
     write_assumed_platform,
 )
+from sim_core.loop.platform_config import PlatformConfig, ServoAxisConfig
 
 
 def test_frequency_response_at_the_natural_frequency() -> None:

@@ -1,5 +1,5 @@
 """Platform presets, presets in run configs, and the time-varying delay and jitter of the
-simulated platform (sim_core.loop.platform).
+simulated platform (sim_core.loop.simulated_platform).
 
 References are closed forms: the steady response of a position servo to a sine at its natural
 frequency (amplitude ratio 1 / (2 zeta), phase -90 deg, plus -360 f tau of the delay) and, for the
@@ -17,13 +17,13 @@ import pytest
 from sim_core.config.run_config import DATA_DIR, DEFAULT_RUN_CONFIG, run_config_from_mapping
 from sim_core.config.schema import load_yaml
 from sim_core.errors import ConfigError
-from sim_core.loop.platform import (
+from sim_core.loop.platform_config import (
     PRESETS,
-    Platform,
     PlatformConfig,
     ServoAxisConfig,
     platform_config_from_mapping,
 )
+from sim_core.loop.simulated_platform import Platform
 
 DT = 0.001
 SLOPE = 0.02

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from sim_core.errors import DataError
-from sim_core.loop.platform import AxisLimits
+from sim_core.loop.platform_config import AxisLimits
 from sim_core.studies.profile import COLUMNS, FORMAT, Profile, load_profile, write_profile
 
 HEADER = ",".join(COLUMNS)

@@ -87,7 +87,7 @@ def test_limits_tighter_than_the_gust_needs_are_refused():
 
 
 def test_partial_section_keeps_the_declared_defaults():
-    from sim_core.loop.platform import AxisLimits
+    from sim_core.loop.platform_config import AxisLimits
 
     changed = with_changes(load_run_config(), platform={"pitch_limits": {"max_jerk": 4000.0}})
     pitch = changed.platform.pitch_limits

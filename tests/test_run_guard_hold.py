@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from sim_core.errors import ConfigError
-from sim_core.loop.platform import AxisLimits
+from sim_core.loop.platform_config import AxisLimits
 from sim_core.loop.setpoints import SetpointCommand, SetpointConfig
 from sim_core.run.guard import GuardConfig, GuardStatus, SetpointGuard, SetpointReport, nan_target
 from sim_core.run.hold import CommandHold, HoldConfig, HoldStatus, age_s

@@ -22,7 +22,7 @@ import pytest
 
 from msgs_py import convert, qos, topics
 from ros_nodes import names
-from sim_core.loop.platform import AxisLimits
+from sim_core.loop.platform_config import AxisLimits
 from sim_core.loop.setpoints import ENVELOPE_RTOL
 from sim_core.loop.stop import stop_range, stop_segments
 from tests.test_faults import FaultNodes

@@ -17,7 +17,7 @@ import pytest
 from ruckig import ControlInterface, InputParameter, Ruckig, RuckigError, Trajectory
 
 from sim_core.errors import ConfigError
-from sim_core.loop.platform import AxisLimits
+from sim_core.loop.platform_config import AxisLimits
 from sim_core.loop.setpoints import (
     ENVELOPE_RTOL,
     SetpointCommand,

@@ -64,9 +64,12 @@ def test_a_faulted_hybrid_simulation_exits_1(tmp_path: Path) -> None:
     )
     output = result.stdout + result.stderr
     assert result.returncode == 1, output
-    # the synchronisation watchdog (or the divergence watchdog) names the unstable loop, in the
-    # words the model node puts on /diagnostics
-    unstable = r"FAULT: model(: platform out of sync with the model from| diverged at) t = "
+    # the synchronisation watchdog, the fidelity estimate's fault bound or the divergence
+    # watchdog names the unstable loop, in the words the model node puts on /diagnostics
+    unstable = (
+        r"FAULT: model(: platform out of sync with the model from t = | diverged at t = "
+        r"|: estimated root-moment error [0-9.]+ % beyond the fault bound)"
+    )
     assert re.search(unstable, result.stdout), output
     assert "Traceback" not in output, output
     assert (tmp_path / "out" / "hybrid.png").is_file()

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sim_core.errors import ConfigError
-from sim_core.loop.platform import AxisLimits
+from sim_core.loop.platform_config import AxisLimits
 from sim_core.loop.setpoints import ENVELOPE_RTOL
 from sim_core.loop.stop import StopTrajectory, worst_case_stop_s
 from sim_core.run.timebase import NS_PER_S

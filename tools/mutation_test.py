@@ -35,7 +35,7 @@ KERNELS: dict[str, tuple[str, tuple[str, ...]]] = {
     "washout": ("sim_core/model/washout.py", ("tests/test_washout.py",)),
     "aircraft": ("sim_core/model/aircraft.py", ("tests/test_aircraft.py",)),
     "setpoints": ("sim_core/loop/setpoints.py", ("tests/test_setpoints.py",)),
-    "platform": ("sim_core/loop/platform.py", ("tests/test_platform.py",)),
+    "platform": ("sim_core/loop/simulated_platform.py", ("tests/test_platform.py",)),
     "load_source": ("sim_core/loop/load_source.py", ("tests/test_balance.py",)),
     "metrics": ("sim_core/studies/metrics.py", ("tests/test_metrics.py",)),
     "flutter": ("sim_core/studies/flutter.py", ("tests/test_flutter.py",)),

@@ -213,11 +213,10 @@ def fidelity_lines(s: dict[str, Any]) -> list[str]:
     if not f:
         return []
     est = f["estimated_error"]
-    verdict = "within" if f["within_tolerance"] else "OUT OF"
     lines = [
         f"  fidelity (the run's own estimate): root moment {100 * est['moment_x_nm']:.2f} %, "
-        f"heave {100 * est['heave_m']:.2f} %, pitch {100 * est['pitch_rad']:.2f} %: {verdict} "
-        f"tolerance {100 * f['tolerance']:g} %"
+        f"heave {100 * est['heave_m']:.2f} %, pitch {100 * est['pitch_rad']:.2f} %: "
+        f"{f['verdict']} (tolerance {100 * f['tolerance']:g} %)"
     ]
     true = s.get("vs_freeflight_moment_x_nm")
     if true:

@@ -25,7 +25,7 @@ from sim_core.config.schema import Validated, describe, from_mapping, load_yaml,
 from sim_core.config.specimen import SpecimenConfig
 from sim_core.errors import ConfigError
 from sim_core.loop.compensation.config import CompensationConfig, resolve_assumed_platform
-from sim_core.loop.platform import PlatformConfig, platform_config_from_mapping
+from sim_core.loop.platform_config import PlatformConfig, platform_config_from_mapping
 from sim_core.model.aircraft import AircraftConfig, helmbold_lift_slope
 from sim_core.run.faults import FaultInjection
 from sim_core.run.fidelity import FidelityConfig
@@ -275,8 +275,8 @@ def with_changes(config: RunConfig, **sections: Mapping[str, Any]) -> RunConfig:
 
 def schema_markdown() -> str:
     """The tables of ``docs/run_config.md``, generated from the config classes' metadata."""
-    from sim_core.loop.platform import AxisLimits, ServoAxisConfig
-    from sim_core.loop.platform_model import AssumedAxis, AssumedPlatform
+    from sim_core.loop.assumed_platform import AssumedAxis, AssumedPlatform
+    from sim_core.loop.platform_config import AxisLimits, ServoAxisConfig
     from sim_core.loop.setpoints import SetpointConfig
     from sim_core.model.aircraft import Component, TailConfig
 

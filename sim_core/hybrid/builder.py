@@ -17,7 +17,7 @@ The offline loop (:class:`sim_core.studies.hybrid_loop.HybridLoop`) builds all o
 node builds its own; the replay builds the model and setpoint stages. Nothing else reads the
 run config to build a stage, so a servo's delay walks from the YAML through
 :class:`~sim_core.loop.compensation.config.CompensationConfig` (what the compensator assumes) and
-:class:`~sim_core.loop.platform.PlatformConfig` (the true rig) to this builder and into the
+:class:`~sim_core.loop.platform_config.PlatformConfig` (the true rig) to this builder and into the
 stages.
 
 **Per axis.** Each axis (heave, pitch) has its own assumed delay ``n_a`` in loop periods: the
@@ -33,11 +33,11 @@ from sim_core.config.run_config import RunConfig
 from sim_core.hybrid.model_stage import ModelStage
 from sim_core.hybrid.setpoint_stage import SetpointStage
 from sim_core.hybrid.specimen import specimen_parts
+from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.loop.compensation.adaptive import AdaptiveEstimator
 from sim_core.loop.compensation.command import CommandCompensator
 from sim_core.loop.compensation.prediction import PredictiveModel
 from sim_core.loop.load_source import LoadSourceKernel
-from sim_core.loop.platform_model import AssumedPlatform
 from sim_core.loop.setpoints import SetpointConfig
 from sim_core.loop.substructure import ModelKernel, load_substructure, substructure_model
 from sim_core.model.assembly import (

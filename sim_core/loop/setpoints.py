@@ -8,8 +8,8 @@ a :class:`SetpointStatus`. Each axis (``heave`` m, ``pitch`` rad, see
 position interface, one DoF each, which is ruckig's ``Synchronization.No`` on two DoFs: an error on
 one axis cannot disturb the other).
 
-The envelope (stroke, velocity, acceleration, jerk of :class:`~sim_core.loop.platform.AxisLimits`)
-is
+The envelope (stroke, velocity, acceleration, jerk of
+:class:`~sim_core.loop.platform_config.AxisLimits`) is
 guaranteed by this module, not by ruckig, whatever the target:
 
 1. *targets are sanitised*: a NaN or infinite component brakes both axes
@@ -55,7 +55,7 @@ from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from sim_core.config.schema import Validated, param
 from sim_core.errors import ConfigError
-from sim_core.loop.platform import AxisLimits
+from sim_core.loop.platform_config import AxisLimits
 from sim_core.loop.stop import stop_duration, stop_range, stop_segments, stop_state_at
 from sim_core.loop.tick import Motion, motion
 
@@ -309,8 +309,8 @@ class SetpointGenerator:
     """Guarded online setpoints for heave and pitch; one :meth:`step` per loop period.
 
     Built for the envelope of each axis (``limits`` in :data:`~sim_core.loop.tick.AXES` order,
-    the platform's: :meth:`~sim_core.loop.platform.PlatformConfig.limits`) and one loop period
-    ``period_s`` (s): ruckig's cycle and the stop's sampling use it.
+    the platform's: :meth:`~sim_core.loop.platform_config.PlatformConfig.limits`) and one loop
+    period ``period_s`` (s): ruckig's cycle and the stop's sampling use it.
     """
 
     def __init__(

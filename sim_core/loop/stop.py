@@ -20,7 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from sim_core.loop.platform import AxisLimits
+from sim_core.loop.platform_config import AxisLimits
 
 Segments = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
 """Three (jerk, duration) pieces of a stop profile."""

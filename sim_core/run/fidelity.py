@@ -314,3 +314,17 @@ def fidelity_summary(values: Mapping[str, str]) -> dict[str, Any] | None:
         "amplitude_ratio": [number("fidelity_amplitude_heave"), number("fidelity_amplitude_pitch")],
         "fault_bound": number("fidelity_fault_bound"),
     }
+
+
+def judged(fidelity: dict[str, Any], final_state: str) -> dict[str, Any]:
+    """The ``fidelity`` section with the run's verdict: ``within tolerance``, ``out of
+    tolerance``, or, for a run that did not end ``done``, why the estimate does not judge it (a
+    faulted or e-stopped run's estimate covers only the part it tracked; its result is not to be
+    used whatever the estimate)."""
+    out = dict(fidelity)
+    if final_state in ("done", "running"):
+        out["verdict"] = "within tolerance" if out["within_tolerance"] else "out of tolerance"
+    else:
+        out["within_tolerance"] = False
+        out["verdict"] = f"run ended {final_state}: the estimate covers the part it tracked only"
+    return out

@@ -35,7 +35,7 @@ import numpy as np
 
 from sim_core.config.schema import Validated, param
 from sim_core.errors import ConfigError
-from sim_core.loop.platform import AxisLimits
+from sim_core.loop.platform_config import AxisLimits
 from sim_core.loop.setpoints import (
     SetpointCommand,
     SetpointConfig,

@@ -8,7 +8,7 @@ and a :class:`HoldStatus`:
 - *on time*: the newest setpoint, as it came;
 - *late* (``age_s > 0``: the newest setpoint answers an older state than the previous tick's,
   which happens on the realtime clock only): carried ``age_s`` along its own motion
-  (:func:`sim_core.loop.platform.extrapolate_command`) when ``age_s`` is at most
+  (:func:`sim_core.loop.simulated_platform.extrapolate_command`) when ``age_s`` is at most
   ``late_setpoint_extrapolation_s``, held as it is beyond that, so a late answer does not add a
   period of delay;
 - *stale*: no setpoint arrived for more than ``setpoint_timeout_s`` of loop time: the platform
@@ -25,7 +25,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from sim_core.config.schema import Validated, param
-from sim_core.loop.platform import AxisLimits, extrapolate_command
+from sim_core.loop.platform_config import AxisLimits
+from sim_core.loop.simulated_platform import extrapolate_command
 from sim_core.loop.stop import StopTrajectory
 from sim_core.loop.tick import Motion, motion
 from sim_core.run.timebase import S_PER_NS

@@ -3,14 +3,16 @@
 :class:`PlatformStage` is what the motion platform node and the offline loop both step once per
 tick (stage protocol of :mod:`sim_core.loop.tick`): the command of
 :class:`~sim_core.run.hold.CommandHold` (the newest setpoint, extrapolated when late, the hold
-along the jerk-limited stop when stale) drives :class:`~sim_core.loop.platform.Platform`, and the
-:class:`~sim_core.run.watchdog.TrackingWatchdog` compares command and measurement. The first fault
-(the hold, or the following error) is latched in :attr:`~PlatformStage.fault` with what and when.
+along the jerk-limited stop when stale) drives :class:`~sim_core.loop.simulated_platform.Platform`,
+and the :class:`~sim_core.run.watchdog.TrackingWatchdog` compares command and measurement. The
+first fault (the hold, or the following error) is latched in :attr:`~PlatformStage.fault` with what
+and when.
 """
 
 from __future__ import annotations
 
-from sim_core.loop.platform import Platform, PlatformConfig, PlatformStatus
+from sim_core.loop.platform_config import PlatformConfig
+from sim_core.loop.simulated_platform import Platform, PlatformStatus
 from sim_core.loop.tick import Motion, motion
 from sim_core.run.hold import CommandHold, HoldConfig, HoldStatus
 from sim_core.run.policy import TrackingConfig

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim_core.errors import ConfigError
-from sim_core.loop.platform import AxisLimits
+from sim_core.loop.platform_config import AxisLimits
 from sim_core.loop.stop import stop_range, stop_segments
 from sim_core.loop.tick import AXES
 from sim_core.run.timebase import NS_PER_S

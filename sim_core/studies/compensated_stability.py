@@ -7,7 +7,7 @@ The loop of :func:`sim_core.studies.simulation.simulate_hybrid` with the compens
 
 - the *true* platform (per axis its delay and servo: what the rig does), in the platform block;
 - the *assumed* platform (per axis the delay and servo the compensator is told:
-  :class:`~sim_core.loop.platform_model.AssumedPlatform`), in the command stage ``K`` (servo
+  :class:`~sim_core.loop.assumed_platform.AssumedPlatform`), in the command stage ``K`` (servo
   inverse, and the extrapolation over the assumed delay) and in the prediction's horizon;
 - the *specimen* (``tunnel_parts``: the tunnel's wing as it really is) against the model's
   wing (``parts``).
@@ -56,8 +56,8 @@ import numpy as np
 
 from sim_core.config.run_config import RunConfig
 from sim_core.hybrid.builder import LoopBuilder
-from sim_core.loop.platform import PlatformConfig
-from sim_core.loop.platform_model import AssumedPlatform
+from sim_core.loop.assumed_platform import AssumedPlatform
+from sim_core.loop.platform_config import PlatformConfig
 from sim_core.loop.substructure import target_model
 from sim_core.model.assembly import (
     MEASURED_ACC,

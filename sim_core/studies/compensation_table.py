@@ -15,9 +15,9 @@ from typing import Any
 
 from sim_core.config.run_config import RunConfig
 from sim_core.hybrid.specimen import scaled_wing
+from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.loop.compensation.config import CompensationConfig
-from sim_core.loop.platform import PlatformConfig
-from sim_core.loop.platform_model import AssumedPlatform
+from sim_core.loop.platform_config import PlatformConfig
 from sim_core.model.assembly import Parts, build_parts
 from sim_core.structure.beam_config import BeamConfig
 from sim_core.studies.simulation import simulate_hybrid
@@ -31,7 +31,7 @@ ERRORS = ("moment_x_nm", "heave_m", "pitch_rad")
 
 
 def rig(name: str) -> PlatformConfig:
-    """The platform preset ``name`` (:meth:`sim_core.loop.platform.PlatformConfig.preset`)."""
+    """The platform preset ``name`` (``PlatformConfig.preset``)."""
     return PlatformConfig.preset(name)
 
 

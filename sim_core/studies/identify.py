@@ -2,13 +2,13 @@
 
 A :class:`Record` holds what was commanded (``command[k]``, the setpoint stamped ``t_k``, due at
 ``t_(k+1)``) and what was measured (``measured[k]`` at ``t_k``, ``k = 0..n``), from the simulated
-:class:`~sim_core.loop.platform.Platform` (:func:`record_offline`) or over ROS from the platform
-node or a real driver. For each axis, over the analysed periods of its segment
+:class:`~sim_core.loop.simulated_platform.Platform` (:func:`record_offline`) or over ROS from the
+platform node or a real driver. For each axis, over the analysed periods of its segment
 (:mod:`sim_core.studies.multisine`), the DFT of one period of the commanded position ``C`` and of
 the measured one ``M`` (shifted one tick: the sample due at ``t_(k+1)`` against the one measured
 there) give the measured frequency response ``H_p(f_i) = M_p / C`` of every period ``p`` at the
 excited lines; their mean is ``H`` and their scatter its noise ``sigma``. The model of
-:class:`~sim_core.loop.platform_model.AssumedAxis`::
+:class:`~sim_core.loop.assumed_platform.AssumedAxis`::
 
     G(f) = g omega_n^2 / (omega_n^2 - omega^2 + 2 j zeta omega_n omega) exp(-j omega tau)
 
@@ -32,8 +32,9 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from sim_core.errors import RecordError
-from sim_core.loop.platform import AxisLimits, Platform, PlatformStatus
-from sim_core.loop.platform_model import AssumedAxis, AssumedPlatform
+from sim_core.loop.assumed_platform import AssumedAxis, AssumedPlatform
+from sim_core.loop.platform_config import AxisLimits
+from sim_core.loop.simulated_platform import Platform, PlatformStatus
 from sim_core.loop.tick import AXES
 from sim_core.studies.multisine import AxisSegment, Excitation
 

@@ -19,7 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim_core.config.run_config import RunConfig
-from sim_core.loop.platform import PlatformConfig, ServoAxisConfig, servo_discretization, servo_foh
+from sim_core.loop.platform_config import PlatformConfig, ServoAxisConfig
+from sim_core.loop.simulated_platform import servo_discretization, servo_foh
 from sim_core.loop.substructure import target_model
 from sim_core.model.assembly import (
     ACCELERATIONS,
@@ -52,7 +53,7 @@ def _axis_model(
     States: servo (x, v), the command applied over the last period (3), the queue of delayed
     commands (3 each, newest first). The drive ramps from the previously applied command to the
     new one (``command_interpolation: linear``) or steps to it (``hold``), as
-    :class:`sim_core.loop.platform.Platform` does.
+    :class:`sim_core.loop.simulated_platform.Platform` does.
     """
     n_delay = round(servo.delay_s / period_s) + extra_delay_steps
     n = 5 + 3 * n_delay

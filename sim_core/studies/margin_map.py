@@ -29,7 +29,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from sim_core.config.run_config import RunConfig, with_changes
-from sim_core.loop.platform_model import AssumedPlatform
+from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.model.assembly import Parts, build_parts
 from sim_core.studies.compensated_stability import (
     AXIS_SETS,

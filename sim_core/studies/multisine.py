@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from sim_core.config.schema import Validated, param
 from sim_core.errors import ConfigError
-from sim_core.loop.platform import AxisLimits
+from sim_core.loop.platform_config import AxisLimits
 
 FloatArray = NDArray[np.float64]
 

@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sim_core.errors import DataError
-from sim_core.loop.platform import AxisLimits
+from sim_core.loop.platform_config import AxisLimits
 from sim_core.loop.tick import AXES
 
 COLUMNS: Final = (

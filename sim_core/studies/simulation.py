@@ -34,6 +34,7 @@ from sim_core.model.assembly import (
 )
 from sim_core.model.statespace import StateSpace, discretize, simulate_lifted
 from sim_core.model.washout import wash_out
+from sim_core.run.fidelity import judged
 from sim_core.run.policy import RunPolicy
 from sim_core.run.states import RunState
 from sim_core.studies import metrics
@@ -224,7 +225,7 @@ def simulate_hybrid(
     summary.update(_run_summary(loop))
     summary["compensation"] = compensation_summary(config, loop)
     if loop.model.fidelity is not None:
-        summary["fidelity"] = loop.model.fidelity.summary()
+        summary["fidelity"] = judged(loop.model.fidelity.summary(), summary["final_state"])
     return RunResult("hybrid", times, rec, summary)
 
 

@@ -14,7 +14,7 @@ position, velocity and acceleration ``(x, v, a)``:
    ``1 / G(s)`` to second order in ``s``, ``x_c = (x + b_1 v + b_2 a) / g``,
    ``v_c = (v + b_1 a) / g``, ``a_c = a / g`` with ``b_1 = 2 zeta (1 - k_v) / omega_n`` and
    ``b_2 = (1 - k_a - 4 zeta^2 k_v (1 - k_v)) / omega_n^2`` (exact for the servo of
-   :mod:`sim_core.loop.platform` along a constant-acceleration segment);
+   :mod:`sim_core.loop.simulated_platform` along a constant-acceleration segment);
 3. the command's position clipped to the stroke (the platform's end stop would do it harder).
 
 The motion asked for stays inside the platform's velocity and acceleration limits
@@ -22,9 +22,9 @@ The motion asked for stays inside the platform's velocity and acceleration limit
 follow it. Its valve is at full flow or its motor at its current limit, so it saturates and falls
 behind the command. The following error grows for as long as the command runs ahead, and the
 drive trips when that error leaves its window. The simulated platform of
-:mod:`sim_core.loop.platform` saturates the same way, and the following-error watchdog trips.
-Such a command buys no motion. It also leaves the drive off the linear servo model that step 2
-inverts until it has caught up. So step 1 holds the motion it extrapolates to the envelope: the
+:mod:`sim_core.loop.simulated_platform` saturates the same way, and the following-error watchdog
+trips. Such a command buys no motion. It also leaves the drive off the linear servo model that step
+2 inverts until it has caught up. So step 1 holds the motion it extrapolates to the envelope: the
 acceleration is clipped to ``a_max``. A velocity ``v + a tau`` beyond ``v_max`` is held at the
 limit from the instant ``s = (v_max - v) / a`` at which the segment reaches it, giving
 ``x + s (v + a s / 2) + (tau - s) v_max``, ``v_max`` and ``0``. This is exact for what ruckig
@@ -52,10 +52,10 @@ import math
 
 import numpy as np
 
+from sim_core.loop.assumed_platform import AssumedAxis, AssumedPlatform
 from sim_core.loop.compensation.adaptive import AdaptiveEstimator, AdaptiveStatus
 from sim_core.loop.compensation.config import CompensationConfig
-from sim_core.loop.platform import AxisLimits
-from sim_core.loop.platform_model import AssumedAxis, AssumedPlatform
+from sim_core.loop.platform_config import AxisLimits
 from sim_core.loop.tick import FloatArray, Motion, motion
 
 

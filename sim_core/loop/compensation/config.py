@@ -1,6 +1,6 @@
 """What the compensator is told: the ``compensation:`` section of a run config.
 
-The assumed platform is :class:`sim_core.loop.platform_model.AssumedPlatform` (per axis a delay,
+The assumed platform is :class:`sim_core.loop.assumed_platform.AssumedPlatform` (per axis a delay,
 a second-order position servo or none, and a gain): from a platform model file (what
 ``hybrid-tunnel platform identify`` writes), inline in the run config, or, when not given, the
 true platform config's own nominal values (what a preset says).
@@ -14,8 +14,8 @@ from typing import Any, Literal
 
 from sim_core.config.schema import Validated, param
 from sim_core.errors import ConfigError
-from sim_core.loop.platform import PlatformConfig
-from sim_core.loop.platform_model import AssumedPlatform, assumed_platform_from_value
+from sim_core.loop.assumed_platform import AssumedPlatform, assumed_platform_from_value
+from sim_core.loop.platform_config import PlatformConfig
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,7 @@ class CompensationConfig(Validated):
         None,
         description="the compensator's platform model: a platform model file (path, relative "
         "to the run config) or an inline mapping {heave: {...}, pitch: {...}, source}; null: "
-        "the platform config's own nominal values (sim_core.loop.platform_model)",
+        "the platform config's own nominal values (sim_core.loop.assumed_platform)",
     )
     adaptation_rate: float = param(
         0.995,

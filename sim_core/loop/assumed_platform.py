@@ -1,9 +1,9 @@
 """The *assumed* platform: what a compensator is told (or what identification found) about the rig.
 
-The true platform is :class:`sim_core.loop.platform.PlatformConfig` (what the simulated platform
-does, or what a real rig does). The assumed platform is a deliberately simple model of it, one per
-axis, from the command due at time ``t`` (a setpoint stamped ``t_k`` is due at ``t_k + T``, when
-the loop expects the platform to be there) to the measured position::
+The true platform is :class:`sim_core.loop.platform_config.PlatformConfig` (what the simulated
+platform does, or what a real rig does). The assumed platform is a deliberately simple model of it,
+one per axis, from the command due at time ``t`` (a setpoint stamped ``t_k`` is due at ``t_k + T``,
+when the loop expects the platform to be there) to the measured position::
 
     G(s) = gain * omega_n^2 / (s^2 + 2 zeta omega_n s + omega_n^2) * exp(-s delay_s)
 
@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from sim_core.config.schema import Validated, from_mapping, load_yaml, param, to_mapping
 from sim_core.errors import ConfigError
-from sim_core.loop.platform import PlatformConfig, ServoAxisConfig
+from sim_core.loop.platform_config import PlatformConfig, ServoAxisConfig
 
 
 @dataclass(frozen=True)
