@@ -346,7 +346,8 @@ class BagWriter:
     """One rosbag2/MCAP bag directory: ``<path>/metadata.yaml`` and ``<path>/<name>_0.mcap``
     (written by a :class:`BagStreamWriter` on an unbuffered file), see the module docstring.
 
-    ``path`` is the bag directory to create (must not exist; its parent is created);
+    ``path`` is the bag directory to create (must not exist, or be an empty directory; its
+    parent is created);
     ``options`` are :class:`BagStreamWriter`'s keywords (``config_text``, ``chunk_size_bytes``,
     ...) but for the three the directory sets (``spill_dir``, ``file_name``, ``on_new_topic``).
     """
@@ -356,7 +357,12 @@ class BagWriter:
         try:
             self.path.mkdir(parents=True, exist_ok=False)
         except FileExistsError:
-            raise DataError(f"bag directory {self.path} exists already; not overwriting") from None
+            # an empty directory (a run's, made atomically by its launcher) holds nothing to
+            # overwrite; the MCAP file is opened exclusively all the same
+            if not self.path.is_dir() or any(self.path.iterdir()):
+                raise DataError(
+                    f"bag directory {self.path} exists already and is not empty; not overwriting"
+                ) from None
         self.mcap_path = self.path / f"{self.path.name}_0.mcap"
         self._file = _DirectFile(self.mcap_path)
         self.stream = BagStreamWriter(

@@ -1,10 +1,13 @@
-"""Where ``hybrid-tunnel run`` writes: each run its own directory under ``--out``, and ``latest``.
+"""Where ``hybrid-tunnel run`` and ``simulate`` write: each run its own directory, and ``latest``.
 
-``--out DIR`` (default ``runs``) is the directory that holds the runs, not the run itself: run
-``n`` goes to ``DIR/<mode>-<clock>-<YYYYmmdd-HHMMSS>`` (UTC; ``-2``, ``-3``, ... when that name is
-taken), and ``DIR/latest`` is a relative symbolic link to the newest run. So a command repeated
-as is never overwrites an earlier run and never refuses to start, the way a NASTRAN or ROS 2 bag
-user expects (``ros2 bag record`` names each bag by its start time too).
+``--out DIR`` is the directory that holds the runs, not the run itself: a run goes to
+``DIR/<name>-<YYYYmmdd-HHMMSS>`` (UTC; ``-2``, ``-3``, ... when that name is taken), where
+``<name>`` is ``<mode>-<clock>`` for ``run`` and the kind (``hybrid``, ...) for ``simulate``,
+and ``DIR/latest`` is a relative symbolic link to the newest run. The directory is *made* here,
+atomically (``mkdir`` fails on a name another process took between the look and the make, and
+the next suffix is tried), so two runs started in the same second in one ``DIR`` get two
+directories. A command repeated as is never overwrites an earlier run and never refuses to start,
+the way a NASTRAN or ROS 2 bag user expects (``ros2 bag record`` names each bag by its start time).
 """
 
 from __future__ import annotations
@@ -18,23 +21,55 @@ from sim_core.errors import ConfigError
 LATEST = "latest"
 """Name of the link to the newest run inside ``--out``."""
 DEFAULT_PARENT = Path("runs")
+MAX_SUFFIX = 10_000
+"""Most suffixes tried (a bound far above any number of runs started in one second)."""
 
 
-def new_run_dir(parent: Path, mode: str, clock: str, now_s: float | None = None) -> Path:
-    """A directory name under ``parent`` that no run has used yet (the directory is not made:
-    the recorder creates it and refuses an existing one, so nothing is ever overwritten)."""
+def _check_parent(parent: Path) -> None:
     if parent.exists() and not parent.is_dir():
         raise ConfigError(f"--out {parent}: exists and is not a directory; expected a directory")
     if parent.name == LATEST:
         raise ConfigError(f"--out {parent}: expected the runs' directory, not its {LATEST!r} link")
+
+
+def make_run_dir(parent: Path, name: str, now_s: float | None = None) -> Path:
+    """Make, atomically, a directory ``parent/<name>-<UTC stamp>[-N]`` no run has used; returns
+    it (empty). ``parent`` is made when missing."""
+    _check_parent(parent)
     stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime(time.time() if now_s is None else now_s))
-    base = f"{mode}-{clock}-{stamp}"
-    candidate = parent / base
-    n = 1
-    while candidate.exists() or candidate.is_symlink():
-        n += 1
-        candidate = parent / f"{base}-{n}"
-    return candidate
+    base = f"{name}-{stamp}"
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {parent}: cannot create directory: {exc.strerror}") from None
+    for n in range(1, MAX_SUFFIX + 1):
+        candidate = parent / (base if n == 1 else f"{base}-{n}")
+        if candidate.is_symlink():
+            continue
+        try:
+            candidate.mkdir()
+        except FileExistsError:
+            continue  # taken, by an earlier run or by one started at the same moment
+        except OSError as exc:
+            message = f"--out {parent}: cannot create {candidate.name}: {exc.strerror}"
+            raise ConfigError(message) from None
+        return candidate
+    raise ConfigError(f"--out {parent}: {MAX_SUFFIX} runs named {base} already; expected fewer")
+
+
+def new_run_dir(parent: Path, mode: str, clock: str, now_s: float | None = None) -> Path:
+    """The new, empty directory of a ``run`` (:func:`make_run_dir` of ``<mode>-<clock>``)."""
+    return make_run_dir(parent, f"{mode}-{clock}", now_s)
+
+
+def discard_if_empty(run_dir: Path) -> bool:
+    """Remove ``run_dir`` when nothing was written into it (a run refused before it started);
+    returns whether it was removed. A directory with anything in it is kept."""
+    try:
+        run_dir.rmdir()
+    except OSError:
+        return False
+    return True
 
 
 def point_latest(run_dir: Path) -> Path:

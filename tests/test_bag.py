@@ -271,6 +271,22 @@ def test_writer_rejects_misuse(tmp_path: Path) -> None:
         writer.write_serialized(topics.BALANCE_WRENCH, 0, b"")
 
 
+def test_writer_adopts_an_empty_directory_and_refuses_one_with_anything_in_it(
+    tmp_path: Path,
+) -> None:
+    """A run's directory is made empty (atomically) by its launcher; the recorder's bag goes in
+    it. Anything already there is never overwritten."""
+    (tmp_path / "run").mkdir()
+    with bag.BagWriter(tmp_path / "run") as writer:
+        writer.write_serialized(topics.BALANCE_WRENCH, 0, b"\x00\x01\x00\x00" + bytes(8))
+    assert bag.is_finished(tmp_path / "run")
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    with pytest.raises(DataError, match="exists already and is not empty"):
+        bag.BagWriter(tmp_path / "other")
+    assert [p.name for p in (tmp_path / "other").iterdir()] == ["notes.txt"]
+
+
 def test_time_based_flush_makes_every_message_durable(tmp_path: Path) -> None:
     with bag.BagWriter(tmp_path / "b", flush_interval_ns=0) as writer:
         for step in range(5):

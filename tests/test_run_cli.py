@@ -11,7 +11,7 @@ import pytest
 
 from msgs_py import topics
 from msgs_py.bag import is_finished
-from tests.ros_harness import latest_run, run_cli
+from tests.ros_harness import latest_run, run_cli, start_cli
 
 pytestmark = pytest.mark.ros
 
@@ -43,6 +43,30 @@ def test_the_main_job_command_runs_twice_each_run_in_its_own_directory(tmp_path:
         assert summary["final_state"] == "done" and is_finished(run), summary
     assert sorted(p.name for p in out.iterdir()) == sorted([runs[0].name, runs[1].name, "latest"])
     _replays(out / "latest")  # a compensated run (the default) replays too
+
+
+def test_two_runs_started_together_in_one_out_each_get_a_complete_directory(
+    tmp_path: Path,
+) -> None:
+    """issue 20: two runs started in the same second took one directory; the second's recorder
+    refused it (exit 3), and its summary, plots and logs went into the first run's directory."""
+    out = tmp_path / "runs"
+    command = ["run", "feedback", "--clock", "lockstep", "--duration", "0.05", "--out", str(out)]
+    launchers = [start_cli(command), start_cli(command)]  # back to back: the same second
+    outputs = []
+    for launcher in launchers:
+        stdout, _ = launcher.communicate(timeout=300)
+        outputs.append(stdout)
+        assert launcher.returncode == 0, stdout
+    runs = sorted(p for p in out.iterdir() if p.name != "latest")
+    assert len(runs) == 2, (sorted(p.name for p in out.iterdir()), outputs)
+    for run in runs:
+        summary = json.loads((run / "summary.json").read_text())
+        assert summary["final_state"] == "done" and is_finished(run), (run, summary)
+        logs = sorted(p.name for p in (run / "logs").iterdir())
+        assert "recorder.log" in logs and "supervisor.log" in logs, (run, logs)
+        assert (run / "motion.png").is_file(), run
+    assert latest_run(out) in runs
 
 
 def test_feedforward_without_profile_plays_the_configs_free_flight(tmp_path: Path) -> None:

@@ -69,9 +69,9 @@ def test_a_faulted_hybrid_simulation_exits_1(tmp_path: Path) -> None:
         output
     )
     assert "Traceback" not in output, output
-    assert (tmp_path / "out" / "hybrid.png").is_file()
+    assert (tmp_path / "out" / "latest" / "hybrid.png").is_file()
     # the summary (and so the plot's marker) names the fault the supervisor ended in
-    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    summary = json.loads((tmp_path / "out" / "latest" / "summary.json").read_text())
     assert summary["final_state"] == "fault" and summary["fault"], summary
     assert summary["fault"] in result.stdout, (summary["fault"], result.stdout)
 
@@ -121,3 +121,34 @@ def test_a_faulted_simulation_plot_marks_the_fault_at_its_time() -> None:
     (marker,) = figure.panel("heave").markers
     assert marker.x == 0.874 and fault in marker.label
     assert not run_figure(_result("hybrid", {"heave_m": np.zeros(11)})).panel("heave").markers
+
+
+def test_two_hybrid_simulations_in_one_out_get_two_directories_and_latest(tmp_path: Path) -> None:
+    """issue 20: `simulate hybrid` overwrote out/hybrid silently on every call."""
+    out = tmp_path / "out"
+    args = ["hybrid", "--ideal-platform", "--duration", "0.4", "--no-plots", "--out", str(out)]
+    outputs = []
+    for _ in range(2):
+        result = _simulate(*args)
+        assert result.returncode == 0, result.stdout + result.stderr
+        outputs.append(re.search(r"outputs in (\S+)/$", result.stdout, re.M))
+    made = [Path(found.group(1)) for found in outputs if found]
+    assert len(made) == 2 and made[0] != made[1] and {m.parent for m in made} == {out}, made
+    for run in made:
+        assert run.name.startswith("hybrid-") and (run / "summary.json").is_file(), run
+    assert (out / "latest").resolve() == made[1].resolve()
+    assert sorted(p.name for p in out.iterdir()) == sorted([made[0].name, made[1].name, "latest"])
+
+
+def test_the_simulation_plot_title_names_the_case() -> None:
+    import argparse
+
+    from ros_nodes.cli.simulate_cmd import case_text
+    from sim_core.config.run_config import load_run_config
+
+    config = load_run_config()
+    args = argparse.Namespace(kind="hybrid", ideal_platform=True, config=None)
+    case = case_text(config, args)
+    title = run_figure(_result("hybrid", {"heave_m": np.zeros(11)}), case=case).title
+    for part in (config.wing.name, "20 m/s", config.gust.kind, "ideal platform", "compensation"):
+        assert part in title, (part, title)

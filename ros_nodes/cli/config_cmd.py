@@ -11,7 +11,7 @@ import yaml
 from ros_nodes.cli.common import is_wing_config, load_any_config
 from sim_core.config.run_config import run_config_text, schema_markdown
 from sim_core.model.assembly import build_parts, clamped_wing
-from sim_core.run.preflight import check_envelope
+from sim_core.run.preflight import check_run
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -20,8 +20,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="check, show or document run configs",
         description="Check a run or wing config (exit 0 if valid, 2 with one line naming the "
         "field otherwise), print the complete resolved config, or print the schema as Markdown. "
-        "--check checks what the command named by --for needs: a run or simulation also needs "
-        "the platform's envelope to hold the gust response and a step fine enough for the modes; "
+        "--check checks what the command named by --for needs: for a run or simulation, exactly "
+        "what `run` checks before any node starts (every stage of the loop built from the config, "
+        "plausible delays and airspeed, the platform's envelope holding the gust response, a step "
+        "fine enough for the modes); "
         "flutter and beam need only a wing that assembles.",
     )
     group = parser.add_mutually_exclusive_group(required=True)
@@ -76,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
                 f"{config.structure.n_modes} modes, {config.aero.n_strips} strips)"
             )
             return 0
-        envelope = check_envelope(config)
+        envelope = check_run(config, str(args.check))  # what `run` checks, before any node
+        assert envelope is not None
         print(
             f"{args.check}: valid ({config.wing.name} at {config.flight.speed_m_s:g} m/s); "
             f"the gust needs heave {envelope['heave_m']['max_abs']:.3g} m, "

@@ -11,6 +11,7 @@ import argparse
 import shutil
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -172,22 +173,44 @@ def _console_options(args: argparse.Namespace) -> ConsoleOptions | None:
 
 
 def handle(args: argparse.Namespace) -> int:
-    from ros_nodes.launcher import RunOptions, launch
     from sim_core.config.run_config import load_run_config
-    from sim_core.run.preflight import check_envelope, drift_warning
+    from sim_core.run.preflight import check_run, drift_warning
 
     def say(text: str) -> None:
         print(text, flush=True)
 
-    if args.mode == RunMode.FEEDBACK:  # refuse before anything moves: the gust must fit
-        config = load_run_config(args.config)
-        check_envelope(config)
+    # One validation before anything starts or is written, what `config --check --for run`
+    # makes: plausibility, every stage of the loop, and in feedback the envelope.
+    config = load_run_config(args.config)
+    source = str(args.config) if args.config else None
+    check_run(config, source, envelope=args.mode == RunMode.FEEDBACK)
+    if args.mode == RunMode.FEEDBACK:
         warning = drift_warning(config, args.duration)
         if warning:
             print(warning, file=sys.stderr, flush=True)
 
     console = _console_options(args)
-    run_dir = run_dirs.new_run_dir(args.out, args.mode, args.clock)
+    run_dir = run_dirs.new_run_dir(args.out, args.mode, args.clock)  # made here, atomically
+    try:
+        code = _launch_into(args, run_dir, console, say)
+    finally:
+        if run_dirs.discard_if_empty(run_dir):  # refused before the recorder wrote anything
+            say(f"no run: nothing was recorded, {run_dir} removed")
+        else:
+            link = run_dirs.point_latest(run_dir)
+            say(f"latest run: {link} -> {run_dir.name}")
+    return code
+
+
+def _launch_into(
+    args: argparse.Namespace,
+    run_dir: Path,
+    console: ConsoleOptions | None,
+    say: Callable[[str], None],
+) -> int:
+    """The run into ``run_dir`` (made, empty), with its own profile when feedforward has none."""
+    from ros_nodes.launcher import RunOptions, launch
+
     with tempfile.TemporaryDirectory(prefix="hybrid_tunnel_profile_") as work:
         profile = args.profile
         if args.mode == RunMode.FEEDFORWARD and profile is None:
@@ -215,9 +238,6 @@ def handle(args: argparse.Namespace) -> int:
             console=console,
         )
         code = launch(options, say)
-        if run_dir.is_dir():
-            if args.profile is None and profile is not None:
-                shutil.copyfile(profile, run_dir / "profile.csv")
-            link = run_dirs.point_latest(run_dir)
-            say(f"latest run: {link} -> {run_dir.name}")
-    return code
+        if args.profile is None and profile is not None and any(run_dir.iterdir()):
+            shutil.copyfile(profile, run_dir / "profile.csv")
+    return int(code)

@@ -8,9 +8,9 @@ import json
 from pathlib import Path
 from typing import Any
 
+from ros_nodes import run_dirs
 from ros_nodes.cli.common import (
     load_any_config,
-    output_dir,
     progress_bar,
     write_columns_csv,
     write_json,
@@ -35,9 +35,11 @@ from sim_core.studies.simulation import (
 )
 
 DESCRIPTION = """Run the model family offline on the embedded default (or --config) and write, into
---out: time_histories.csv (time_s then one column per signal, SI units in the names, see
-docs/simulation_outputs.md), summary.json, PNG plots and, for freeflight, profile.csv, the motion
-profile for feedforward playback (docs/motion_profile.md).
+a directory of its own under --out (OUT/KIND-YYYYmmdd-HHMMSS, UTC, -2, -3 ... when taken;
+OUT/latest links to the newest, so nothing is overwritten): time_histories.csv (time_s then one
+column per signal, SI units in the names, see docs/simulation_outputs.md), summary.json, PNG
+plots and, for freeflight, profile.csv, the motion profile for feedforward playback
+(docs/motion_profile.md).
   freeflight  the free-flying aircraft in the gust: peaks and the platform envelope it needs;
   clamped     the clamped wing: its peak root bending moment and the overestimate against
               free flight;
@@ -90,7 +92,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "(stiffness and mass a few per cent off; margin always uses it)",
     )
     add_margin_options(parser)
-    parser.add_argument("--out", type=Path, help="output directory (default out/<kind>)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="directory of the simulations: each writes its own subdirectory KIND-YYYYmmdd-HHMMSS, "
+        "DIR/latest links to the newest (default out/<kind>)",
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.set_defaults(handler=run)
@@ -151,7 +159,36 @@ def run(args: argparse.Namespace) -> int:
     config = apply_options(load_any_config(args.config), args)
     if args.kind == "hybrid":  # as `run` does: refuse a gust the platform cannot follow
         check_envelope(config)
-    out = output_dir(args.out or Path("out") / args.kind)
+    # each simulation its own directory under --out (made atomically), OUT/latest the newest
+    out = run_dirs.make_run_dir(args.out or Path("out") / args.kind, args.kind)
+    try:
+        code = _simulate_into(config, args, out)
+    except BaseException:
+        run_dirs.discard_if_empty(out)  # refused before anything was written: no trace
+        raise
+    run_dirs.point_latest(out)
+    return code
+
+
+def case_text(config: RunConfig, args: argparse.Namespace) -> str:
+    """The case a simulation's plot title names: wing, speed, gust, duration, platform, scheme."""
+    text = (
+        f"{config.wing.name} at {config.flight.speed_m_s:g} m/s, {config.gust.kind} gust, "
+        f"{config.loop.duration_s:g} s"
+    )
+    if getattr(args, "ideal_platform", False):
+        text += ", ideal platform"
+    if getattr(args, "wing_as_built", False):
+        text += ", wing as built"
+    if args.kind == "hybrid":
+        comp = config.compensation
+        text += f", compensation {comp.delay}" if comp.enabled else ", no compensation"
+    if args.config is not None:
+        text += f" ({Path(args.config).name})"
+    return text
+
+
+def _simulate_into(config: RunConfig, args: argparse.Namespace, out: Path) -> int:
     if args.kind == "margin":
         data = run_margin(config, args, out)
         print(json.dumps(data, indent=2) if args.json else format_margin(data, out))
@@ -174,7 +211,14 @@ def run(args: argparse.Namespace) -> int:
             for k in ("platform_delay_s", "stable_as_configured", "unstable_from_total_delay_s")
         }
         result.summary["delay_margin"] = compensated_margins(config)
-    summary = write_outputs(result, config, out, plots=not args.no_plots, reference=reference)
+    summary = write_outputs(
+        result,
+        config,
+        out,
+        plots=not args.no_plots,
+        reference=reference,
+        case=case_text(config, args),
+    )
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -204,6 +248,7 @@ def write_outputs(
     *,
     plots: bool,
     reference: RunResult | None = None,
+    case: str = "",
 ) -> dict[str, Any]:
     summary = {
         "kind": result.kind,
@@ -222,7 +267,7 @@ def write_outputs(
     if plots:
         from ros_nodes.cli.simulate_plots import write_run_plots
 
-        files += write_run_plots(result, out, reference)
+        files += write_run_plots(result, out, reference, case)
     summary["files"] = [str(f) for f in files]
     write_json(out / "summary.json", summary)
     return summary

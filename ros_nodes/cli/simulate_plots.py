@@ -33,8 +33,9 @@ def fault_time_s(fault: str | None) -> float | None:
     return float(found.group(1)) if found else None
 
 
-def run_figure(result: RunResult, reference: RunResult | None = None) -> Figure:
-    """The figure of ``result``, with the free-flight ``reference`` overlaid where given."""
+def run_figure(result: RunResult, reference: RunResult | None = None, case: str = "") -> Figure:
+    """The figure of ``result``, with the free-flight ``reference`` overlaid where given; the
+    title names the ``case`` (wing, speed, gust, duration, platform, compensation)."""
     fault = result.summary.get("fault")
     markers = []
     if fault:
@@ -71,9 +72,12 @@ def run_figure(result: RunResult, reference: RunResult | None = None) -> Figure:
                 )
             )
         panels.append(Panel("time [s]", ylabel, lines, markers=list(markers)))
-    title = f"simulate {result.kind}" + (f": FAULT ({fault})" if fault else "")
+    title = f"simulate {result.kind}" + (f": {case}" if case else "")
+    title += f"\nFAULT ({fault})" if fault else ""
     return Figure(f"{result.kind}.png", title, panels, size_in=(8.0, 2.2 * len(panels)))
 
 
-def write_run_plots(result: RunResult, out: Path, reference: RunResult | None = None) -> list[Path]:
-    return [render(run_figure(result, reference), out, dpi=110)]
+def write_run_plots(
+    result: RunResult, out: Path, reference: RunResult | None = None, case: str = ""
+) -> list[Path]:
+    return [render(run_figure(result, reference, case), out, dpi=110)]

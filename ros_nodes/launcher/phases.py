@@ -58,8 +58,9 @@ class Launch:
         if not 0 <= options.rt_priority <= 99:
             raise ConfigError(f"--rt-priority = {options.rt_priority}: expected 0 to 99")
         self.bag = options.out or _default_out(options.mode, options.clock)
-        if self.bag.exists():
-            raise ConfigError(f"--out {self.bag}: exists already; not overwriting")
+        if self.bag.exists() and (not self.bag.is_dir() or any(self.bag.iterdir())):
+            # an empty directory is the run's own (ros_nodes.run_dirs made it, atomically)
+            raise ConfigError(f"--out {self.bag}: exists already and is not empty; not overwriting")
         self.nodes = names.required_nodes(options.mode, options.clock)
         self.transport = parse_transport(options.transport)
         self.network = Network(tuple(options.peers), options.interface)

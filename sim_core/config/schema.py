@@ -81,7 +81,16 @@ def _check_number(where: str, value: float, meta: Mapping[str, Any], kind: str) 
         and (meta.get("le") is None or value <= meta["le"])
     )
     if not ok:
-        raise _fail(where, value, _expected(meta, f"a {kind}"))
+        raise _fail(where, value, _expected(meta, f"a {kind}") + unit_hint(value, meta))
+
+
+def unit_hint(value: float, meta: Mapping[str, Any]) -> str:
+    """The likely unit mistake behind a value above a field's upper bound: a time in s that fits
+    the bound as ms (``12`` for 12 ms); else ``""``."""
+    upper = meta.get("le") if meta.get("le") is not None else meta.get("lt")
+    if meta.get("unit") == "s" and upper is not None and value > upper and value / 1000 <= upper:
+        return f"; is it {value:g} ms? the unit is s ({value / 1000:g} s)"
+    return ""
 
 
 def _convert(where: str, value: Any, hint: Any, meta: Mapping[str, Any]) -> Any:

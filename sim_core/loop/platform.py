@@ -155,7 +155,12 @@ class ServoAxisConfig(Validated):
         1.0, description="acceleration feedforward gain k_a", ge=0, le=1
     )
     delay_s: float = param(
-        0.001, description="pure delay on the command (a whole number of periods)", unit="s", ge=0
+        0.001,
+        description="pure delay on the command (a whole number of periods; bounded as the "
+        "assumed platform's delay)",
+        unit="s",
+        ge=0,
+        le=1.0,
     )
     delay_variation_s: float = param(
         0.0,

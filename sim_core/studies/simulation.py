@@ -56,7 +56,8 @@ class RunResult:
     summary: dict[str, Any] = field(default_factory=dict)
 
 
-def _check_run(config: RunConfig, parts: Parts) -> None:
+def check_run_times(config: RunConfig, parts: Parts) -> None:
+    """``ConfigError`` unless the step fits the modes and the gust fits the run's duration."""
     check_step(parts, config.loop.period_s)
     gust = config.gust
     if gust.kind == "one_minus_cosine":
@@ -113,7 +114,7 @@ def _run_open_loop(
 def simulate_freeflight(config: RunConfig, parts: Parts | None = None) -> RunResult:
     """The free-flying aircraft in the gust: the reference of every hybrid run."""
     parts = parts or build_parts(config)
-    _check_run(config, parts)
+    check_run_times(config, parts)
     times = _times(config)
     w_wing, w_tail = _gusts(config, parts, times)
     columns = _run_open_loop(
@@ -149,7 +150,7 @@ def freeflight_reference(config: RunConfig) -> RunResult:
 def simulate_clamped(config: RunConfig, parts: Parts | None = None) -> RunResult:
     """The clamped wing in the gust (the classical tunnel test), compared with free flight."""
     parts = parts or build_parts(config)
-    _check_run(config, parts)
+    check_run_times(config, parts)
     times = _times(config)
     w_wing, _ = _gusts(config, parts, times)
     columns = _run_open_loop(clamped_wing(parts), config, {"gust_wing_m_s": w_wing})
@@ -193,7 +194,7 @@ def simulate_hybrid(
     the config. ``tunnel_parts``: the simulated tunnel's wing when it differs from the model's
     (the reference is then that wing's free flight)."""
     parts = parts or build_parts(config)
-    _check_run(config, parts)
+    check_run_times(config, parts)
     times = _times(config)
     loop = HybridLoop(config, parts, policy, tunnel_parts=tunnel_parts)
     n = times.size
