@@ -305,11 +305,18 @@ def _judge(
     }
 
 
+INTERRUPTS = {"SIGINT": "interrupted (Ctrl-C)", "SIGTERM": "interrupted (SIGTERM)"}
+"""What a signal to the launcher is called in the run's reason."""
+
+
 def final_reason(run: Any) -> str:
     """Why the run ended as it did, naming what failed and where: the supervisor's reason for the
     final state (not an older one: the reason arrives on /diagnostics after the state), and a node
     that died during the run."""
     reason = run.reason if run.reason_state == run.state else ""
+    interrupt = INTERRUPTS.get(getattr(run, "interrupt_signal", ""), "")
+    if interrupt:  # the launcher stopped the run for a signal: that is why it ended
+        reason = f"{interrupt}: {reason}" if reason else interrupt
     died = getattr(run, "died", None)
     if died is not None:
         what = f"node {died.name} exited with code {died.returncode} during the run"
@@ -372,6 +379,7 @@ def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
         ),
         "final_state": run.state,
         "reason": final_reason(run),
+        "interrupted": bool(getattr(run, "interrupt_signal", "")),
         "nodes": list(run.nodes),
         "exit_codes": run.exit_codes,
         "bag": str(bag),

@@ -1,6 +1,6 @@
 """One run end to end: :class:`Launch`'s phases under signal handlers, the report, the exit code.
 
-Exit codes are those of :mod:`ros_nodes.launcher` (0 done, 1 fault or failure, 5 estopped,
+Exit codes are those of :mod:`ros_nodes.launcher` (0 done, 1 fault or failure, 6 estopped,
 130 interrupted).
 """
 
@@ -32,6 +32,8 @@ def launch(options: RunOptions, printer: Callable[[str], None] = print) -> int:
         # out as a RuntimeError or SystemError: flag it, and let spin_until raise it between
         # callbacks. A signal during the shutdown itself changes nothing (it is bounded).
         run.interrupted = True
+        run.interrupt_count += 1
+        run.interrupt_signal = run.interrupt_signal or signal.Signals(signum).name
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -40,7 +42,13 @@ def launch(options: RunOptions, printer: Callable[[str], None] = print) -> int:
             run.run()
         except KeyboardInterrupt:
             interrupted = True
-            printer("interrupted: stopping the run")
+            printer("interrupted: stopping the run (the platform returns to neutral)")
+            try:
+                run.stop_on_interrupt()
+            except KeyboardInterrupt:
+                printer("interrupted again: braking (e-stop)")
+            except HybridTunnelError as exc:
+                error = exc
         except HybridTunnelError as exc:
             error = exc
         finally:

@@ -84,6 +84,12 @@ class Launch:
         self.died: NodeProcess | None = None
         self.interrupted = False
         """SIGINT or SIGTERM arrived (the run stops at the next wait)."""
+        self.interrupt_stopping = False
+        """The orderly stop of an interrupt is under way: a further signal brakes instead."""
+        self.interrupt_count = 0
+        """Signals that arrived (set by :func:`launch`'s handlers)."""
+        self.interrupt_signal = ""
+        """The first of them by name (``SIGINT``, ``SIGTERM``), or ``""``."""
         self.started_wall: float | None = None
         self.ended_wall: float | None = None
 
@@ -114,7 +120,7 @@ class Launch:
             if process.returncode is not None and process.stop_signal_sent is None:
                 self.died = process
                 raise NodeDied(process)
-        if self.interrupted:
+        if self.interrupted and (not self.interrupt_stopping or self.interrupt_count > 1):
             raise KeyboardInterrupt
 
     # --- phases ----------------------------------------------------------------------------
@@ -178,6 +184,21 @@ class Launch:
         if client.state != names.RUNNING:
             raise RunError(f"the run did not start: {client.state} ({client.reason})")
 
+    def stop_on_interrupt(self) -> None:
+        """Ctrl-C (or SIGTERM) while running: the stop of the end of a run (``/supervisor/stop``,
+        the platform back to neutral), waited for as at the end, so the supervisor ends ``done``
+        and the bag holds the whole stop. Before the run runs (or on a second signal, or if the
+        stop is refused) nothing is done here: :meth:`shutdown` brakes with the e-stop."""
+        client = self.client
+        if client is None or client.state not in (names.RUNNING, names.STOPPING):
+            return
+        self.interrupt_stopping = True
+        if client.state == names.RUNNING:
+            ok, message = client.call(topics.SUPERVISOR_STOP)
+            if not ok and client.state == names.RUNNING:
+                raise RunError(f"stop refused: {message}")
+        self._await_end(client)
+
     def run(self) -> None:
         client = self.client
         assert client is not None, "run() before start()"
@@ -199,6 +220,11 @@ class Launch:
             ok, message = client.call(topics.SUPERVISOR_STOP)
             if not ok and client.state == names.RUNNING:
                 raise RunError(f"stop refused: {message}")
+        self._await_end(client)
+
+    def _await_end(self, client: SupervisorClient) -> None:
+        """Wait (bounded) for the end of a stop, its reason and the platform's final report."""
+        ended = names.ENDED
         client.spin_until(
             lambda: client.state in ended, self.options.stop_timeout_s, "the run to stop"
         )
