@@ -3,8 +3,9 @@ and plots (docs/run_summary.md describes every figure).
 
 One definition of a *cycle*: one tick of the loop's clock, the motion platform, which publishes one
 measured state stamped ``t_k`` (its wall timer in realtime, one ``/clock`` step in lockstep). A
-run's cycles are the slots of the period grid from its first recorded tick to its last (the test
-and the stop after it), ``round((t_last - t_first) / T) + 1``; each is *recorded* (its measured
+run's cycles are the slots of the period grid from its first tick ``t_0`` (:func:`run_origin`) to
+its last recorded one (the test and the stop after it), ``round((t_last - t_0) / T) + 1``; a head
+the bag lost is missing cycles, said as such; each is *recorded* (its measured
 state is in the bag) or *missing* from the bag (a tick the platform skipped, or a message the
 recorder did not get). All figures below count those cycles:
 
@@ -21,7 +22,9 @@ recorder did not get). All figures below count those cycles:
   to neutral is not the test; ``j_metrics_window_s``) against the offline free-flight reference
   (``sim_core.studies.simulation``), through
   ``sim_core.studies.simulation.hybrid_summary`` on the recorded signals, the reference
-  interpolated onto the recorded stamps (exact on the lockstep grid). The reference is computed
+  interpolated onto the recorded stamps' loop time ``t_k - t_0`` (exact on the lockstep grid);
+- *wall time*: the supervisor's ``running`` to its final state, from its publish times
+  (:func:`wall_time_s`). The reference is computed
   in a child process with single-threaded BLAS (see :func:`reference_columns`);
 - *counts*: the messages the bag holds per topic (every topic, decoded or not).
 """
@@ -155,16 +158,48 @@ def _percentiles(values: np.ndarray) -> dict[str, float] | None:
     }
 
 
+def run_origin(
+    series: dict[str, Any], clock: str, period_s: float, platform_ticks: int | None = None
+) -> tuple[int, int | None]:
+    """The stamp of the run's first tick (its loop time 0, the free flight's t = 0) and how many
+    ticks before the first recorded one the bag lost (``None``: not known).
+
+    Lockstep: sim time starts at 0 (the lockstep clock's first step). Realtime: the platform's
+    ticks lie on a fixed grid and its final report counts them, so the first is ``t_last -
+    (ticks - 1) T``; without that count (a run that did not end ``done``) the start is not
+    known, and the first recorded tick (measured state or the balance wrench answering it) is
+    taken as loop time 0, said as such."""
+    period_ns = s_to_ns(period_s)
+    measured = series[topics.PLATFORM_MEASURED]["stamp"]
+    wrench = series.get(topics.BALANCE_WRENCH, {}).get("stamp") or measured
+    first = min(int(measured[0]), int(wrench[0]))
+    if clock == ClockMode.LOCKSTEP:
+        origin = 0
+    elif platform_ticks:
+        origin = int(measured[-1]) - (platform_ticks - 1) * period_ns
+    else:
+        return first, None
+    lost = int(np.rint((first - origin) / period_ns))
+    if lost < 0:  # the count does not fit the recorded stamps (the tail lost?): not known
+        return first, None
+    return origin, lost
+
+
 def cycle_figures(
-    stamps_ns: np.ndarray, period_s: float, sent_ns: np.ndarray | None = None
+    stamps_ns: np.ndarray,
+    period_s: float,
+    sent_ns: np.ndarray | None = None,
+    origin_ns: int | None = None,
 ) -> dict[str, Any]:
     """Cycles, run time, loop rate and jitter of the recorded tick stamps (module doc).
 
     ``sent_ns``, the times the platform sent each state (realtime), gives the jitter of the ticks
     as they ran, and how late each state went out after its stamp (``tick_lateness``); without
-    it (lockstep) the jitter is that of the stamps."""
+    it (lockstep) the jitter is that of the stamps. ``origin_ns``, the run's first tick
+    (:func:`run_origin`), counts the cycles from there: a head the bag lost is missing cycles."""
     period_ns = s_to_ns(period_s)
-    cycles = int(np.rint((stamps_ns[-1] - stamps_ns[0]) / period_ns)) + 1
+    start = int(stamps_ns[0]) if origin_ns is None else min(origin_ns, int(stamps_ns[0]))
+    cycles = int(np.rint((stamps_ns[-1] - start) / period_ns)) + 1
     recorded = int(stamps_ns.size)
     run_time_s = cycles * period_s
     times_ns = stamps_ns if sent_ns is None else sent_ns
@@ -190,19 +225,28 @@ def cycle_figures(
 
 
 def summarize(
-    series: dict[str, Any], period_s: float, clock: str, reference: dict[str, np.ndarray] | None
+    series: dict[str, Any],
+    period_s: float,
+    clock: str,
+    reference: dict[str, np.ndarray] | None,
+    platform_ticks: int | None = None,
 ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """The summary mapping and the aligned signals used for the plots."""
+    """The summary mapping and the aligned signals used for the plots. ``platform_ticks``: the
+    platform's final tick count (realtime), which places the run's first tick
+    (:func:`run_origin`)."""
     summary: dict[str, Any] = {"counts": {t: v["count"] for t, v in series.items()}}
     measured = series.get(topics.PLATFORM_MEASURED)
     if not measured or len(measured["stamp"]) < 2:
         summary["error"] = "fewer than 2 measured platform states recorded"
         return summary, {}
     stamps = np.asarray(measured["stamp"], dtype=np.int64)
-    summary.update(_timing(series, stamps, period_s, clock))
+    origin_ns, lost = run_origin(series, clock, period_s, platform_ticks)
+    summary.update(_timing(series, stamps, period_s, clock, origin_ns))
+    summary["cycles_lost_at_head"] = lost
+    summary["recording_starts_s"] = (int(stamps[0]) - origin_ns) * S_PER_NS
     states = series.get(topics.SUPERVISOR_STATE, {"value": []})["value"]
     summary["supervisor_states"] = list(dict.fromkeys(states))
-    common, signals = _aligned_signals(series)
+    common, signals = _aligned_signals(series, origin_ns)
     if len(common) < 2:
         return summary, signals
     summary["j_metrics"] = None
@@ -214,14 +258,14 @@ def summarize(
 
 
 def _timing(
-    series: dict[str, Any], stamps: np.ndarray, period_s: float, clock: str
+    series: dict[str, Any], stamps: np.ndarray, period_s: float, clock: str, origin_ns: int
 ) -> dict[str, Any]:
     """Cycles, rate, jitter, missing setpoints and (realtime) the loop's latency."""
     measured = series[topics.PLATFORM_MEASURED]
     sent = None
     if clock == ClockMode.REALTIME and None not in measured["publish"]:
         sent = np.asarray(measured["publish"], dtype=np.int64)
-    timing = cycle_figures(stamps, period_s, sent)
+    timing = cycle_figures(stamps, period_s, sent, origin_ns)
     setpoint = series.get(topics.PLATFORM_SETPOINT, {"stamp": [], "publish": [], "value": []})
     timing["setpoints_missing"] = int(stamps.size - len(setpoint["stamp"]))
     timing["latency_balance_stamp_to_setpoint_publish"] = None
@@ -234,8 +278,12 @@ def _timing(
     return timing
 
 
-def _aligned_signals(series: dict[str, Any]) -> tuple[list[int], dict[str, np.ndarray]]:
-    """The stamps every loop topic has, and the plotted signals at them (none if under 2)."""
+def _aligned_signals(
+    series: dict[str, Any], origin_ns: int
+) -> tuple[list[int], dict[str, np.ndarray]]:
+    """The stamps every loop topic has, and the plotted signals at them (none if under 2), on
+    the run's loop time ``t_s`` (from ``origin_ns``, its first tick, not the first one recorded:
+    the free flight is compared at the same loop time)."""
 
     def by_stamp(topic: str) -> dict[int, list[float]]:
         entry = series.get(topic, {"stamp": [], "value": []})
@@ -255,7 +303,7 @@ def _aligned_signals(series: dict[str, Any]) -> tuple[list[int], dict[str, np.nd
     if len(common) < 2:
         return common, signals
     signals["stamp_ns"] = np.asarray(common, dtype=np.int64)
-    signals["t_s"] = (signals["stamp_ns"] - common[0]) * S_PER_NS
+    signals["t_s"] = (signals["stamp_ns"] - origin_ns) * S_PER_NS
     for name, source, index in (
         ("heave_m", meas, 0),
         ("pitch_rad", meas, 1),
@@ -303,6 +351,19 @@ def _judge(
         "j_metrics": hybrid_summary(judged["t_s"], judged, ref, period_s),
         "j_metrics_window_s": float(judged["t_s"][-1]),
     }
+
+
+def wall_time_s(series: dict[str, Any]) -> float | None:
+    """Wall-clock seconds from the supervisor entering ``running`` to its final state, from the
+    supervisor's own publish times of the two states in the bag (the same wall clock in both
+    modes: in lockstep it is how long the simulated run took); None when the bag lacks either."""
+    states = series.get(topics.SUPERVISOR_STATE, {"value": [], "publish": []})
+    published = dict(zip(states["value"], states["publish"], strict=True))
+    ended = [published[state] for state in names.ENDED if published.get(state) is not None]
+    start = published.get(names.RUNNING)
+    if start is None or not ended:
+        return None
+    return (min(ended) - start) * S_PER_NS
 
 
 INTERRUPTS = {"SIGINT": "interrupted (Ctrl-C)", "SIGTERM": "interrupted (SIGTERM)"}
@@ -367,16 +428,14 @@ def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
         return None
     period_s = run.config.loop.period_s
     reference = reference_columns(run_config_text(run.config), run.duration_s)
-    summary, signals = summarize(series, period_s, run.options.clock, reference)
+    timing = _platform_timing(run)
+    ticks = timing.get("ticks") if timing is not None and timing.get("final") else None
+    summary, signals = summarize(series, period_s, run.options.clock, reference, ticks)
     summary = {
         "mode": run.options.mode,
         "clock": run.options.clock,
         "requested_duration_s": run.duration_s,
-        "wall_time_s": (
-            run.ended_wall - run.started_wall
-            if run.started_wall is not None and run.ended_wall is not None
-            else None
-        ),
+        "wall_time_s": wall_time_s(series),
         "final_state": run.state,
         "reason": final_reason(run),
         "interrupted": bool(getattr(run, "interrupt_signal", "")),
@@ -386,7 +445,6 @@ def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
         "bag_finalised": is_finished(bag),
         **summary,
     }
-    timing = _platform_timing(run)
     if timing is not None:
         summary["platform_timing"] = timing
     estimates = adaptive_estimates(getattr(run, "node_values", {}).get(names.SETPOINT, {}))
@@ -394,7 +452,7 @@ def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
         summary["compensation"] = estimates
     summary["test_time_s"] = summary.get("j_metrics_window_s")
     events = {
-        "t0_ns": int(signals["stamp_ns"][0]) if signals else 0,
+        "t0_ns": int(signals["stamp_ns"][0] - s_to_ns(float(signals["t_s"][0]))) if signals else 0,
         "stop_ns": run_plots.state_time_ns(series, run.options.clock, ENDED_TEST),
         "fault_ns": run_plots.state_time_ns(series, run.options.clock, (names.FAULT,)),
         "reason": summary["reason"],
@@ -417,6 +475,31 @@ def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
     return summary
 
 
+def _head_lines(summary: dict[str, Any]) -> list[str]:
+    """What the bag lost at the head of the run, and the supervisor states it lacks."""
+    lines = []
+    lost = summary.get("cycles_lost_at_head", 0)
+    if lost is None:
+        lines.append(
+            "  the run's first tick is not known from the bag (no final count of the platform's "
+            "ticks): cycles, loop time and the comparison with free flight start at the first "
+            "recorded tick"
+        )
+    elif lost:
+        lines.append(
+            f"  the bag lost the head of the run: its first {lost} cycles "
+            f"({summary.get('recording_starts_s', 0.0):.3f} s); they count as missing, and the "
+            "comparison with free flight is at the recorded stamps' loop time"
+        )
+    final, states = summary.get("final_state"), summary.get("supervisor_states")
+    if final and states is not None and final not in states:
+        lines.append(
+            f"  the bag lacks the supervisor's final state {final} (states recorded: "
+            f"{', '.join(states) or 'none'})"
+        )
+    return lines
+
+
 def _cycle_lines(summary: dict[str, Any]) -> list[str]:
     """Cycles, rate, jitter and the platform's own count, one definition of a cycle throughout."""
     period_ms = 1e3 / summary["loop_rate_hz"]
@@ -430,6 +513,7 @@ def _cycle_lines(summary: dict[str, Any]) -> list[str]:
         f"  {summary['cycles']} cycles of {period_ms:g} ms over {span}{wall}: "
         f"{summary['cycles_recorded']} recorded, {summary['cycles_missing_from_bag']} missing "
         "from the bag",
+        *_head_lines(summary),
         f"  loop rate {summary['achieved_loop_rate_hz']:.1f} Hz of recorded cycles (target "
         f"{summary['loop_rate_hz']:.0f} Hz); jitter |dt - T|: p50 {jitter['p50_abs_us']:.1f} us, "
         f"p99 {jitter['p99_abs_us']:.1f} us, max interval {jitter['max_interval_ms']:.2f} ms, "

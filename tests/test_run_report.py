@@ -216,3 +216,79 @@ def test_a_fault_line_says_what_failed_not_which_run() -> None:
     assert run_report.final_reason(_Run(names.DONE, "stop requested", names.DONE)) == (
         "stop requested"
     )
+
+
+def _loop_run(first_k: int, last_k: int, setpoint_from_k: int, origin_ns: int) -> tuple[dict, dict]:
+    """A realtime run on the 1 ms grid from ``origin_ns`` whose bag holds ticks ``first_k`` to
+    ``last_k`` (setpoints from ``setpoint_from_k``), every signal the free flight's at its loop
+    time; and that free flight (an independent sine, not the code's output)."""
+    times = np.arange(0, 3000) * PERIOD_S
+    reference = {
+        "times_s": times,
+        "heave_m": 0.01 * np.sin(2 * np.pi * 1.5 * times),
+        "pitch_rad": 0.002 * np.sin(2 * np.pi * 2.0 * times),
+        "moment_x_nm": 0.2 * np.sin(2 * np.pi * 3.0 * times),
+    }
+    ks = list(range(first_k, last_k + 1))
+    stamps = [origin_ns + k * MS for k in ks]
+
+    def at(name: str, k: int) -> float:
+        return float(reference[name][k])
+
+    motion = [[at("heave_m", k), at("pitch_rad", k)] for k in ks]
+    series = {
+        topics.PLATFORM_MEASURED: _entry(stamps, motion),
+        topics.MODEL_TARGET: _entry(stamps, motion),
+        topics.BALANCE_WRENCH: _entry(stamps, [[0.0, at("moment_x_nm", k), 0.0] for k in ks]),
+        topics.PLATFORM_SETPOINT: _entry(
+            [s for s, k in zip(stamps, ks, strict=True) if k >= setpoint_from_k],
+            [m for m, k in zip(motion, ks, strict=True) if k >= setpoint_from_k],
+        ),
+    }
+    return series, reference
+
+
+def test_a_lost_head_is_counted_and_the_comparison_aligns_on_the_stamps() -> None:
+    """issue 20: a recorder that lost the first 0.9 s made the plots and J-metrics align the
+    first recorded tick with t = 0 of the free flight (a 95 % 'error'), and the loss unseen."""
+    origin = 1_700_000_000 * 1_000_000_000
+    series, reference = _loop_run(900, 2499, 900, origin)
+    summary, signals = run_report.summarize(series, PERIOD_S, "realtime", reference, 2500)
+    assert summary["cycles_lost_at_head"] == 900 and summary["cycles"] == 2500, summary
+    assert summary["cycles_missing_from_bag"] == 900
+    assert summary["recording_starts_s"] == pytest.approx(0.9)
+    assert signals["t_s"][0] == pytest.approx(0.9)
+    for name in ("heave_m", "pitch_rad", "moment_x_nm"):
+        error = summary["j_metrics"][f"vs_freeflight_{name}"]["normalized_rms_error"]
+        assert error <= 1e-12, (name, error)
+    summary.update(mode="feedback", clock="realtime", final_state=names.FAULT, reason="x")
+    summary.update(bag="b", bag_finalised=True)
+    text = run_report.format_summary(summary)
+    assert "the bag lost the head of the run: its first 900 cycles (0.900 s)" in text, text
+    assert "lacks the supervisor's final state fault" in text, text
+    # without the platform's final count the start is not known, and the summary says so
+    unknown, _ = run_report.summarize(series, PERIOD_S, "realtime", reference, None)
+    assert unknown["cycles_lost_at_head"] is None and unknown["cycles"] == 1600
+    unknown.update(mode="feedback", clock="realtime", final_state="done", reason="", bag="b")
+    unknown.update(bag_finalised=True, supervisor_states=["done"])
+    assert "first tick is not known from the bag" in run_report.format_summary(unknown)
+
+
+def test_ticks_before_the_first_setpoint_do_not_shift_the_comparison() -> None:
+    """A realtime platform ticks before the loop's first answer: the first common stamp is not
+    loop time 0 (a realtime run printed a 93 % moment error for 1.7 %)."""
+    series, reference = _loop_run(0, 1499, 36, 1_798_000_000 * 1_000_000_000)
+    summary, signals = run_report.summarize(series, PERIOD_S, "realtime", reference, 1500)
+    assert summary["cycles_lost_at_head"] == 0 and signals["t_s"][0] == pytest.approx(0.036)
+    error = summary["j_metrics"]["vs_freeflight_moment_x_nm"]["normalized_rms_error"]
+    assert error <= 1e-12, error
+
+
+def test_the_wall_time_is_the_supervisors_running_to_its_end_as_published() -> None:
+    """issue 20: 'wall 0.0 s' for a 0.83 s run (the launcher's view, which lagged the run)."""
+    publish = [10 * MS, 20 * MS, 30 * MS, 30 * MS + 830 * MS]
+    states = [names.IDLE, names.ARMED, names.RUNNING, names.FAULT]
+    series = {topics.SUPERVISOR_STATE: _entry([0, 0, 0, 0], states, publish)}
+    assert run_report.wall_time_s(series) == pytest.approx(0.83)
+    series[topics.SUPERVISOR_STATE] = _entry([0, 0], [names.IDLE, names.ARMED], [0, 1])
+    assert run_report.wall_time_s(series) is None
