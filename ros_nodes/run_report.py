@@ -353,6 +353,18 @@ def _judge(
     }
 
 
+def _compensated(run: Any) -> bool:
+    """Whether the run's delay compensation was on (its config, unless the launcher's parameters
+    turned it off: ``run --no-compensation``)."""
+    comp = run.config.compensation
+    overrides = getattr(run.options, "extra_params", {}).get("/**", {})
+    enabled = bool(overrides.get("compensation.enabled", comp.enabled))
+    if not enabled or comp.delay == "none" or run.options.mode != "feedback":
+        return False
+    assumed = comp.assumed(run.config.platform).axes()  # a lead only if it assumes a lag
+    return any(a.delay_s > 0 or a.natural_frequency_hz is not None for a in assumed)
+
+
 def wall_time_s(series: dict[str, Any]) -> float | None:
     """Wall-clock seconds from the supervisor entering ``running`` to its final state, from the
     supervisor's own publish times of the two states in the bag (the same wall clock in both
@@ -439,6 +451,7 @@ def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
         "final_state": run.state,
         "reason": final_reason(run),
         "interrupted": bool(getattr(run, "interrupt_signal", "")),
+        "compensated": _compensated(run),
         "nodes": list(run.nodes),
         "exit_codes": run.exit_codes,
         "bag": str(bag),
@@ -539,6 +552,34 @@ def _cycle_lines(summary: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _percent(fraction: float | None) -> str:
+    return "n/a" if fraction is None else f"{100 * fraction:.2f} %"
+
+
+TRACKING_LEAD_NOTE = (
+    "    J1-J3 compare the command sent to the platform with its measured motion. The delay",
+    "    compensation sends the command ahead of the wanted motion by design (the assumed delay,",
+    "    the servo inverse), so J1 is about the platform's delay and J2, J3 measure that lead,",
+    "    not an error: the test's quality is the error against free flight.",
+)
+"""Printed beside J1-J3 of a compensated run (docs/run_summary.md, "J-metrics")."""
+
+
+def tracking_lines(j: dict[str, Any], compensated: bool) -> list[str]:
+    """J1-J3 of the platform's tracking per axis, and what they mean under compensation."""
+    lines = []
+    for axis in ("heave", "pitch"):
+        t = j.get(f"tracking_{axis}")
+        if t:
+            lines.append(
+                f"  tracking {axis}: J1 delay {1000 * t['J1_delay_s']:.3f} ms, "
+                f"J2 {t['J2_normalized_rms_error']:.4f}, J3 {t['J3_normalized_peak_error']:.4f}"
+            )
+    if lines and compensated:
+        lines += TRACKING_LEAD_NOTE
+    return lines
+
+
 def format_summary(summary: dict[str, Any]) -> str:
     lines = [
         f"run: {summary['mode']} on the {summary['clock']} clock, ended {summary['final_state']}"
@@ -554,18 +595,24 @@ def format_summary(summary: dict[str, Any]) -> str:
             )
         j = summary.get("j_metrics")
         if j:
+            window = summary.get("j_metrics_window_s")
+            lines.append(
+                "  vs free flight"
+                + (f" over the test's {window:.3f} s" if window is not None else "")
+                + " (errors as % of the free-flight peak):"
+            )
             for name in ("heave_m", "pitch_rad", "moment_x_nm"):
                 c = j[f"vs_freeflight_{name}"]
-                norm = c["normalized_rms_error"]
                 lines.append(
-                    f"  vs free flight {name}: RMS error {c['rms_error']:.3g} "
-                    f"({'n/a' if norm is None else f'{100 * norm:.2f} %'} of the reference), "
-                    f"peak error {c['peak_error']:.3g}"
+                    f"    {name:12s} RMS error {c['rms_error']:.3g} "
+                    f"({_percent(c['normalized_rms_error'])}), "
+                    f"peak error {c['peak_error']:.3g} ({_percent(c['normalized_peak_error'])})"
                 )
             lines.append(
                 f"  peak root bending moment {j['peak_root_bending_moment_nm']:.4g} N m "
                 f"(free flight {j['freeflight_peak_root_bending_moment_nm']:.4g} N m)"
             )
+            lines += tracking_lines(j, bool(summary.get("compensated")))
     estimates = summary.get("compensation", {})
     if "estimated_delay_s" in estimates:
         delay, gain = estimates["estimated_delay_s"], estimates.get("estimated_gain", [1.0, 1.0])
@@ -575,7 +622,7 @@ def format_summary(summary: dict[str, Any]) -> str:
         )
     lines.append(
         f"  bag: {summary['bag']} ({'finalised' if summary['bag_finalised'] else 'NOT finalised'})"
-        ", summary.json and plots beside it"
+        ", summary.json and plots inside it"
     )
     return "\n".join(lines)
 

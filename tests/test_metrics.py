@@ -76,17 +76,31 @@ def test_rms_and_peak_errors_against_hand_computed_values() -> None:
     assert peak_error(actual, reference) == 3.0
     assert normalized_rms_error(actual, reference) == pytest.approx(math.sqrt(3.5), rel=1e-15)
     assert normalized_peak_error(actual, reference) == 3.0
-    # reference (3, -4): rms = sqrt(25 / 2), peak 4; actual zero gives normalised errors of 1
+    # reference (3, -4): rms = sqrt(25 / 2), peak 4; actual zero: errors rms sqrt(12.5), peak 4,
+    # both normalised by the reference's peak 4 (docs/simulation_outputs.md)
     assert rms(np.array([3.0, -4.0])) == pytest.approx(math.sqrt(12.5), rel=1e-15)
     result = compare(np.zeros(2), np.array([3.0, -4.0]))
     assert result.rms_error == pytest.approx(math.sqrt(12.5), rel=1e-15)
     assert result.peak_error == 4.0
-    assert result.normalized_rms_error == pytest.approx(1.0, rel=1e-15)
+    assert result.normalized_rms_error == pytest.approx(math.sqrt(12.5) / 4.0, rel=1e-15)
     assert result.normalized_peak_error == 1.0
     # a reference that never moves has no scale: absolute errors only
     still = compare(np.array([1.0, -2.0]), np.zeros(2))
     assert (still.rms_error, still.peak_error) == (pytest.approx(math.sqrt(2.5)), 2.0)
     assert still.normalized_rms_error is None and still.normalized_peak_error is None
+
+
+def test_the_normalised_rms_against_free_flight_is_scaled_by_the_peak_not_the_rms() -> None:
+    """issue 20: docs/simulation_outputs.md says 'normalised by the free-flight peak'; the code
+    divided by the reference's RMS, which a reference decaying while the error persists inflates
+    (1.84 % over 2 s, 2.66 % over 5 s). A constant error 0.01 against a decaying reference of
+    peak 1: rms(e) / peak = 0.01 over any window, whatever the reference's RMS."""
+    t = np.linspace(0.0, 5.0, 5001)
+    reference = np.exp(-3.0 * t) * np.cos(2 * np.pi * 2.0 * t)  # peak 1 at t = 0
+    for window in (2001, 5001):
+        result = compare(reference[:window] + 0.01, reference[:window])
+        assert result.normalized_rms_error == pytest.approx(0.01, rel=1e-12), window
+        assert result.normalized_peak_error == pytest.approx(0.01, rel=1e-12), window
 
 
 def test_peak_overestimate_of_the_clamped_test() -> None:

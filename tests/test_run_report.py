@@ -292,3 +292,31 @@ def test_the_wall_time_is_the_supervisors_running_to_its_end_as_published() -> N
     assert run_report.wall_time_s(series) == pytest.approx(0.83)
     series[topics.SUPERVISOR_STATE] = _entry([0, 0], [names.IDLE, names.ARMED], [0, 1])
     assert run_report.wall_time_s(series) is None
+
+
+def _judged_summary(compensated: bool) -> dict:
+    comparison = {"rms_error": 1e-3, "peak_error": 4e-3}
+    comparison.update(normalized_rms_error=0.004, normalized_peak_error=0.016)
+    tracking = {"J1_delay_s": 0.0167, "J2_normalized_rms_error": 0.25}
+    tracking["J3_normalized_peak_error"] = 0.4
+    j = {f"vs_freeflight_{n}": comparison for n in ("heave_m", "pitch_rad", "moment_x_nm")}
+    j.update(tracking_heave=tracking, tracking_pitch=tracking)
+    j.update(peak_root_bending_moment_nm=0.25, freeflight_peak_root_bending_moment_nm=0.247)
+    summary, _ = run_report.summarize(_realtime_run(), PERIOD_S, "realtime", None)
+    summary.update(mode="feedback", clock="lockstep", final_state=names.DONE, reason="", bag="b")
+    summary.update(bag_finalised=True, j_metrics=j, j_metrics_window_s=0.5)
+    summary["compensated"] = compensated
+    return summary
+
+
+def test_run_prints_the_j_metrics_and_what_j1_to_j3_mean_under_compensation() -> None:
+    """issue 20: `run` did not print J1-J3 (README says it prints the J-metrics), and nothing
+    said that under compensation the command leads the motion by design."""
+    text = run_report.format_summary(_judged_summary(compensated=True))
+    assert "tracking pitch: J1 delay 16.700 ms, J2 0.2500, J3 0.4000" in text, text
+    assert "vs free flight over the test's 0.500 s (errors as % of the free-flight peak)" in text
+    assert "moment_x_nm  RMS error 0.001 (0.40 %), peak error 0.004 (1.60 %)" in text, text
+    assert "the test's quality is the error against free flight" in text, text
+    bare = run_report.format_summary(_judged_summary(compensated=False))
+    assert "tracking heave: J1" in bare and "test's quality" not in bare, bare
+    assert "summary.json and plots inside it" in bare, bare

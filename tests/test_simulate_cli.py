@@ -152,3 +152,14 @@ def test_the_simulation_plot_title_names_the_case() -> None:
     title = run_figure(_result("hybrid", {"heave_m": np.zeros(11)}), case=case).title
     for part in (config.wing.name, "20 m/s", config.gust.kind, "ideal platform", "compensation"):
         assert part in title, (part, title)
+
+
+def test_a_clean_simulation_says_nothing_stopped_it_not_still_running() -> None:
+    """issue 20: a clean `simulate hybrid` printed 'run rules: still running at the end of the
+    simulated time', as if something were wrong."""
+    from ros_nodes.cli.simulate_cmd import format_summary
+
+    summary = {"duration_s": 2.0, "speed_m_s": 20.0, "gust": "dryden", "final_state": "running"}
+    text = format_summary("hybrid", summary, Path("out/hybrid/x"))
+    assert "still running" not in text, text
+    assert "run rules: nothing stopped or faulted the run" in text, text

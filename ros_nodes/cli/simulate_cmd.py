@@ -322,7 +322,10 @@ def format_summary(kind: str, s: dict[str, Any], out: Path) -> str:
     lines += _loop_lines(s)
     if "final_state" in s:  # what the rules of the run did (docs/safety.md)
         if s["final_state"] == "running":  # the simulated time ran out with the loop running
-            lines.append("  run rules: still running at the end of the simulated time")
+            lines.append(
+                "  run rules: nothing stopped or faulted the run; it ran to the end of the "
+                "simulated time"
+            )
         else:
             lines.append(f"  run ended {s['final_state']}: {s['reason']}")
             lines.append(f"  last stop took {s['last_stop_s']:.3f} s of loop time")
@@ -359,19 +362,24 @@ def _peak_lines(s: dict[str, Any]) -> list[str]:
 
 def _tracking_lines(s: dict[str, Any]) -> list[str]:
     """J1-J3 of the platform's tracking and the errors against free flight."""
-    lines: list[str] = []
-    for axis in ("heave", "pitch"):
-        t = s.get(f"tracking_{axis}")
-        if t:
-            lines.append(
-                f"  tracking {axis}: J1 delay {1000 * t['J1_delay_s']:.3f} ms, "
-                f"J2 {t['J2_normalized_rms_error']:.4f}, J3 {t['J3_normalized_peak_error']:.4f}"
-            )
+    from ros_nodes.run_report import tracking_lines
+
+    comp = s.get("compensation", {})
+    compensated = comp.get("delay", "none") != "none" and (  # a lead only if it assumes a lag
+        max(comp.get("assumed_delay_s", [0.0])) > 0
+        or any(f is not None for f in comp.get("assumed_natural_frequency_hz", []))
+    )
+    lines = tracking_lines(s, compensated)
+    if any(s.get(f"vs_freeflight_{name}") for name in ("heave_m", "pitch_rad", "moment_x_nm")):
+        lines.append(
+            f"  vs free flight over the {s['duration_s']:g} s run (errors as % of the free-flight "
+            "peak):"
+        )
     for name in ("heave_m", "pitch_rad", "moment_x_nm"):
         e = s.get(f"vs_freeflight_{name}")
         if e:
             lines.append(
-                f"  vs free flight {name:12s} RMS {e['rms_error']:.4g} "
+                f"    {name:12s} RMS {e['rms_error']:.4g} "
                 f"({_percent(e['normalized_rms_error'])}), "
                 f"peak {e['peak_error']:.4g} ({_percent(e['normalized_peak_error'])})"
             )

@@ -9,8 +9,11 @@ aircraft):
   (:func:`tracking_delay`), in seconds, positive when the measurement lags;
 - J2, normalised RMS tracking error ``rms(x_m - x_c) / rms(x_c)``;
 - J3, normalised peak tracking error ``max|x_m - x_c| / max|x_c|``;
-- J4-J9 analogues: :func:`normalized_rms_error` and :func:`normalized_peak_error` of heave, pitch
-  and root bending moment, hybrid against free flight;
+- J4-J9 analogues (:func:`compare`): RMS and peak errors of heave, pitch and root bending
+  moment, hybrid against free flight, both normalised by the free-flight peak ``max|y_r|``
+  (docs/simulation_outputs.md). The normalised RMS is an RMS over the compared window (stated
+  with it: a longer quiet tail lowers it); it is not J2's ``rms / rms``, which a reference
+  that decays while the error does not (5 s against 2 s of the same gust) inflates;
 - and :func:`peak_overestimate`, the clamped test's overestimate of the peak root bending moment.
 
 The indices are fractions (multiply by 100 for the percentages of the paper). All functions take
@@ -180,19 +183,22 @@ class Comparison:
     rms_error: float
     peak_error: float
     normalized_rms_error: float | None
+    """``rms(y_h - y_r) / max|y_r|``: the RMS error as a fraction of the reference's peak."""
     normalized_peak_error: float | None
-    """The normalised errors are None when the reference never moves (nothing to scale by)."""
+    """``max|y_h - y_r| / max|y_r|``. Both are None when the reference never moves."""
 
 
 def compare(hybrid: ArrayLike, reference: ArrayLike) -> Comparison:
-    """RMS and peak errors, absolute and normalised, of ``hybrid`` against ``reference``."""
+    """RMS and peak errors of ``hybrid`` against ``reference``, absolute and normalised by the
+    reference's peak (module docstring)."""
     rms_e, peak_e = rms_error(hybrid, reference), peak_error(hybrid, reference)
-    moved = bool(np.max(np.abs(np.asarray(reference, dtype=float))) > 0)
+    scale = float(np.max(np.abs(np.asarray(reference, dtype=float))))
+    moved = scale > 0
     return Comparison(
         rms_error=rms_e,
         peak_error=peak_e,
-        normalized_rms_error=normalized_rms_error(hybrid, reference) if moved else None,
-        normalized_peak_error=normalized_peak_error(hybrid, reference) if moved else None,
+        normalized_rms_error=rms_e / scale if moved else None,
+        normalized_peak_error=peak_e / scale if moved else None,
     )
 
 
