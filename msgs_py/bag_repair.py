@@ -189,8 +189,9 @@ class BagReport:
         known = f", at least {lost} lost" if lost > 0 else ""
         return f"{'; '.join(parts)}; {self.messages_readable} messages readable{known}"
 
-    def format(self) -> str:
-        """A readable multi-line report."""
+    def format(self, *, repair_hint: bool = True) -> str:
+        """A readable multi-line report; ``repair_hint``: end a damaged bag's report with the
+        command that repairs it (not when that command is what printed it)."""
         verdict = {
             INTACT: "INTACT",
             DAMAGED: "DAMAGED, the readable part can be recovered",
@@ -229,7 +230,7 @@ class BagReport:
         lines.extend(f"  problem: {text}" for text in self.problems)
         lines.extend(f"  metadata.yaml: {text}" for text in self.metadata_problems)
         lines.extend(f"  reconstructed: {text}" for text in self.reconstructed_channels)
-        if self.status == DAMAGED:
+        if self.status == DAMAGED and repair_hint:
             lines.append(f"  repair: hybrid-tunnel bag recover {self.path}")
         return "\n".join(lines)
 

@@ -32,10 +32,16 @@ class RunServices(Node):
     _managed: ManagedNodes
     _steady: Any
 
-    def _answer(self, response: _Response, what: str, refusal: str, done: str) -> _Response:
+    def _answer(
+        self, response: _Response, what: str, refusal: str, done: str, *, not_ready: bool = False
+    ) -> _Response:
+        """``not_ready``: the refusal is a node not ready yet, what a launcher's start-up retries
+        meet: logged as information, not as a warning."""
         response.success = not refusal
         response.message = f"{what} refused: {refusal}" if refusal else done
-        if refusal:
+        if refusal and not_ready:
+            self.get_logger().info(f"{response.message} (not ready yet)")
+        elif refusal:
             self.get_logger().warning(response.message)
         return response
 
@@ -50,7 +56,8 @@ class RunServices(Node):
         refusal = f"state is {state}" if state != RunState.IDLE else self._readiness()
         if not refusal:
             self.machine.arm(self._detail)
-        return self._answer(response, "arm", refusal, "armed")
+        not_ready = bool(refusal) and state == RunState.IDLE
+        return self._answer(response, "arm", refusal, "armed", not_ready=not_ready)
 
     def _on_start(self, request: Trigger.Request, response: _Response) -> _Response:
         busy = "a start is already in progress" if self._managed.pending else ""

@@ -353,8 +353,12 @@ def test_command_line(source: Path, tmp_path: Path, capsys: pytest.CaptureFixtur
     assert main(["bag", "check", "--json", str(damaged)]) == 1
     report = json.loads(capsys.readouterr().out)
     assert report["status"] == "damaged" and report["exit_code"] == 1 and not report["finished"]
+    assert main(["bag", "check", str(damaged)]) == 1
+    assert f"repair: hybrid-tunnel bag recover {damaged}" in capsys.readouterr().out
     assert main(["bag", "recover", str(damaged)]) == 1
-    assert "recovered" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    # issue 20: recover reprinted the check, ending in the advice to run recover on the same bag
+    assert "recovered" in printed and "repair: hybrid-tunnel bag recover" not in printed, printed
     out = tmp_path / "cli_recovered"
     assert yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert main(["bag", "check", str(out)]) == 0

@@ -98,3 +98,28 @@ def test_config_show_prints_floats_as_written(tmp_path: Path) -> None:
     assert yaml.safe_load(result.stdout)["wing"], "not YAML"
     check = _cli("config", "--check", str(shown))
     assert check.returncode == 0, check.stdout + check.stderr
+
+
+def test_model_show_of_a_text_file_never_advises_loading_it_unsafely(tmp_path: Path) -> None:
+    """issue 20: numpy's 'load it unsafely using allow_pickle=' advice reached the user."""
+    text = tmp_path / "notes.txt"
+    text.write_text("not a model\n")
+    result = _cli("model", "show", str(text))
+    (line,) = result.stderr.strip().splitlines()
+    assert result.returncode == 3, result.stderr  # README: 3 a bad or unreadable data file
+    assert "pickle" not in line.lower() and "unsafe" not in line.lower(), line
+    assert str(text) in line and "not a model artifact" in line and "model export" in line, line
+
+
+@pytest.mark.parametrize(
+    ("args", "choices"),
+    [(["run", "bogus"], "'feedback', 'feedforward'"), (["run", "feedback", "--clock", "x"], "")],
+)
+def test_an_unknown_run_mode_or_clock_lists_the_names_not_enum_reprs(
+    args: list[str], choices: str
+) -> None:
+    """issue 20: `run bogus` listed "<RunMode.FEEDBACK: 'feedback'>, ..."."""
+    result = _cli(*args)
+    assert result.returncode == 2, result.stderr
+    assert "<RunMode" not in result.stderr and "<ClockMode" not in result.stderr, result.stderr
+    assert (choices or "'realtime', 'lockstep'") in result.stderr, result.stderr

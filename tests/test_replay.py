@@ -170,6 +170,10 @@ def test_replay_detects_a_difference(bag: dict) -> None:
     assert report.max_rel > TOLERANCE
 
 
+README_ROUND_OFF = 1e-10
+"""What bags/README.md says of the replay's largest relative difference ("at most about 1e-10")."""
+
+
 def test_replay_cli_reports_within_tolerance(bag: dict) -> None:
     result = subprocess.run(
         [sys.executable, "-m", "ros_nodes.cli.main", "replay", str(bag["path"]), "--json"],
@@ -182,6 +186,12 @@ def test_replay_cli_reports_within_tolerance(bag: dict) -> None:
     assert result.returncode == 0, result.stdout + result.stderr
     report = json.loads(result.stdout)
     assert report["passed"] and report["max_rel_difference"] <= TOLERANCE, report
+    # bags/README.md tells the figure: 0 said only of a bag whose replay differs by 0 (issue 20:
+    # it said 0 of both, the feedback bag's replay differs by 1.6e-10)
+    readme = (REPO / "bags" / "README.md").read_text()
+    if report["max_rel_difference"] > 0:
+        assert "On these bags the difference is 0." not in readme
+        assert report["max_rel_difference"] <= README_ROUND_OFF, report
     assert report["model_replayed"] == (bag["mode"] == "feedback")
     prefix = "target_" if bag["mode"] == "feedback" else "profile_target_"
     assert any(name.startswith(prefix) for name in report["signals"]), report["signals"]

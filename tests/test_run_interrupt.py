@@ -54,3 +54,22 @@ def test_ctrl_c_of_a_lockstep_run_stops_it_to_neutral_and_records_the_whole_stop
     for log in (run / "logs").glob("*.log"):
         text = log.read_text(errors="replace")
         assert "Traceback" not in text and "pybind11" not in text, (log.name, text[-1500:])
+
+
+def test_an_arm_before_the_nodes_are_ready_is_refused_without_a_warning(tmp_path: Path) -> None:
+    """issue 20: a clean run's supervisor.log had 'arm refused' warnings: the launcher's start-up
+    retries, refused because a node was still configuring. Such a refusal is information (the
+    launcher now waits for the nodes' reports first); a refusal for the run's state still warns."""
+    from tests.ros_harness import NodeSet
+
+    nodes = NodeSet(tmp_path)
+    try:
+        nodes.start([names.SUPERVISOR], {})  # alone: the run's other nodes are not there
+        nodes.wait_for_nodes([names.SUPERVISOR])
+        ok, message = nodes.call_trigger("/supervisor/arm")
+        assert not ok and "nodes not in the graph" in message, message
+        nodes.wait_for(lambda: "arm refused" in nodes.log(names.SUPERVISOR), 10.0, "the log")
+    finally:
+        nodes.close()
+    lines = [line for line in nodes.log(names.SUPERVISOR).splitlines() if "arm refused" in line]
+    assert lines and all("[INFO]" in line and "not ready yet" in line for line in lines), lines

@@ -142,7 +142,7 @@ def test_artifact_round_trip_and_refusals(tmp_path):
         load_model(path, kind="other")
     corrupt = tmp_path / "corrupt.npz"
     corrupt.write_bytes(b"PK\x03\x04 not really")
-    with pytest.raises(DataError, match="not a readable model artifact"):
+    with pytest.raises(DataError, match=r"not a (readable )?model artifact"):
         load_model(corrupt)
     with pytest.raises(DataError, match="no such model artifact"):
         load_model(tmp_path / "missing.npz")

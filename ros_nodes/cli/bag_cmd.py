@@ -61,7 +61,7 @@ def run_recover(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"source": source.as_dict(), "recovered": copy.as_dict()}, indent=2))
     else:
-        print(source.format())
+        print(source.format(repair_hint=False))  # this is the repair: no advice to run it
         print(
             f"recovered {copy.messages_readable} messages on {len(copy.topics)} topics into {out}"
             f" ({copy.n_chunks} chunks, summary and indexes rebuilt)"

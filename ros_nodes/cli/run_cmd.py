@@ -184,18 +184,24 @@ def handle(args: argparse.Namespace) -> int:
     config = load_run_config(args.config)
     source = str(args.config) if args.config else None
     check_run(config, source, envelope=args.mode == RunMode.FEEDBACK)
+    if args.profile is not None:
+        from sim_core.studies.profile import load_profile
+
+        load_profile(args.profile, config.platform.limits())
     if args.mode == RunMode.FEEDBACK:
         warning = drift_warning(config, args.duration)
         if warning:
             print(warning, file=sys.stderr, flush=True)
 
     console = _console_options(args)
+    new_parent = not args.out.exists()
     run_dir = run_dirs.new_run_dir(args.out, args.mode, args.clock)  # made here, atomically
     try:
         code = _launch_into(args, run_dir, console, say)
     finally:
         if run_dirs.discard_if_empty(run_dir):  # refused before the recorder wrote anything
-            say(f"no run: nothing was recorded, {run_dir} removed")
+            if new_parent:
+                run_dirs.discard_if_empty(args.out)
         else:
             link = run_dirs.point_latest(run_dir)
             say(f"latest run: {link} -> {run_dir.name}")

@@ -160,11 +160,14 @@ def run(args: argparse.Namespace) -> int:
     if args.kind == "hybrid":  # as `run` does: refuse a gust the platform cannot follow
         check_envelope(config)
     # each simulation its own directory under --out (made atomically), OUT/latest the newest
-    out = run_dirs.make_run_dir(args.out or Path("out") / args.kind, args.kind)
+    parent = args.out or Path("out") / args.kind
+    new_parent = not parent.exists()
+    out = run_dirs.make_run_dir(parent, args.kind)
     try:
         code = _simulate_into(config, args, out)
     except BaseException:
-        run_dirs.discard_if_empty(out)  # refused before anything was written: no trace
+        if run_dirs.discard_if_empty(out) and new_parent:  # refused before anything was written
+            run_dirs.discard_if_empty(parent)
         raise
     run_dirs.point_latest(out)
     return code

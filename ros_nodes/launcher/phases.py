@@ -25,6 +25,10 @@ from ros_nodes.launcher.transport import Network, apply_transport, describe, par
 from sim_core.errors import ConfigError
 from sim_core.run.modes import CLOCK_MODES, RUN_MODES, ClockMode, RunMode
 
+READY_WAIT_S = 20.0
+"""How long the launcher waits for the nodes' own reports of readiness before it arms (then it
+arms anyway, retrying while the supervisor refuses)."""
+
 
 def _default_out(mode: str, clock: str) -> Path:
     stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -167,8 +171,33 @@ class Launch:
             self.say(f"running ({', '.join(self.nodes)})")
         self.started_wall = time.monotonic()
 
+    def _unready(self, client: SupervisorClient) -> list[str]:
+        """The nodes whose diagnostics do not yet say they are ready for a run (configured, and
+        for the recorder every control topic matched): what the supervisor's arm checks."""
+        from sim_core.run.liveness import CONFIGURED
+
+        values = client.node_values
+        unready = [
+            node
+            for node in self.nodes
+            if node != names.SUPERVISOR
+            and values.get(node, {}).get("lifecycle", "") not in CONFIGURED
+        ]
+        if names.RECORDER in self.nodes and values.get(names.RECORDER, {}).get(
+            "unmatched_topics", "?"
+        ):
+            unready.append(names.RECORDER)
+        return unready
+
     def _arm_and_start(self, client: SupervisorClient) -> None:
         deadline = time.monotonic() + self.options.graph_timeout_s
+        try:  # the nodes' own reports first: an arm sent before would only be refused (and logged)
+            client.spin_until(
+                lambda: not self._unready(client), READY_WAIT_S, "the nodes to be ready"
+            )
+        except RunError as error:
+            if isinstance(error, NodeDied):
+                raise
         while True:  # arming waits for every node to report itself configured
             ok, message = client.call(topics.SUPERVISOR_ARM)
             if ok:

@@ -328,12 +328,22 @@ def load_model(
 ) -> StateSpace:
     """Read a model artifact, checking format, version, shapes and optionally kind and period."""
     path = Path(path)
+    expected = "expected a .npz archive written by `hybrid-tunnel model export`"
+    if path.is_file() and not zipfile.is_zipfile(path):
+        # numpy would try it as a pickle and advise loading it unsafely: never
+        raise DataError(f"{path}: not a model artifact (not a .npz archive); {expected}")
     try:
         with np.load(path, allow_pickle=False) as archive:
             arrays = {k: archive[k] for k in ("a", "b", "c", "d", "meta")}
     except FileNotFoundError:
         raise DataError(f"{path}: no such model artifact") from None
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+    except KeyError as exc:
+        raise DataError(f"{path}: not a model artifact (no array {exc}); {expected}") from None
+    except ValueError as exc:
+        if "pickle" in str(exc):  # object arrays: refused, and never loaded unsafely
+            raise DataError(f"{path}: holds object (pickled) arrays, refused; {expected}") from None
+        raise DataError(f"{path}: not a readable model artifact ({exc})") from None
+    except (OSError, zipfile.BadZipFile) as exc:
         raise DataError(f"{path}: not a readable model artifact ({exc})") from None
     try:
         meta = json.loads(str(arrays["meta"]))

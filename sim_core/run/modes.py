@@ -29,8 +29,9 @@ class RunMode(enum.StrEnum):
     """A motion profile computed in advance, played back to the platform."""
 
 
-CLOCK_MODES: tuple[str, ...] = tuple(ClockMode)
-"""The clock names, for parameter choices and argument parsers."""
+CLOCK_MODES: tuple[str, ...] = tuple(mode.value for mode in ClockMode)
+"""The clock names (plain strings: an error lists them as `'lockstep'`, not as enum reprs), for
+parameter choices and argument parsers."""
 
-RUN_MODES: tuple[str, ...] = tuple(RunMode)
+RUN_MODES: tuple[str, ...] = tuple(mode.value for mode in RunMode)
 """The mode names, for parameter choices and argument parsers."""
