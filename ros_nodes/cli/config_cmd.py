@@ -40,7 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--for",
         dest="purpose",
         choices=("run", "flutter"),
-        help="what --check checks for: run (run and simulate) or flutter (flutter and beam); "
+        help="what --check checks for: run (exactly what `run` checks before any node starts; "
+        "simulate needs a subset of it) or flutter (flutter and beam); "
         "default: flutter for a wing config alone, run for a run config",
     )
     parser.set_defaults(handler=run)

@@ -31,8 +31,10 @@ arms anyway, retrying while the supervisor refuses)."""
 
 
 def _default_out(mode: str, clock: str) -> Path:
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / f"{mode}-{clock}-{stamp}"
+    """A new run directory under ``runs`` (made atomically, as ``hybrid-tunnel run`` makes it)."""
+    from ros_nodes import run_dirs
+
+    return run_dirs.new_run_dir(run_dirs.DEFAULT_PARENT, mode, clock)
 
 
 class Launch:
