@@ -19,8 +19,8 @@
 #   an interface this machine does not have must be refused (exit 2, a config error); a run with
 #   the console waits for the operator at the page: it must still be serving after 30 s.
 # - The files the examples name as the user's own (my_run.yaml, my_wing.yaml) are written first:
-#   the embedded default run config and the thesis wing. out/freeflight/latest/profile.csv (played by a
-#   feedforward example) comes from the `simulate freeflight --out out/freeflight` example, which
+#   the embedded default run config and the thesis wing. out/freeflight/latest/profile.csv (played
+#   by a feedforward example) comes from the `simulate freeflight --out out/freeflight` example, which
 #   runs first.
 set -u
 REPO="$(cd "$(dirname "$0")/.." && pwd)"
