@@ -582,7 +582,8 @@ def tracking_lines(j: dict[str, Any], compensated: bool) -> list[str]:
 
 def format_summary(summary: dict[str, Any]) -> str:
     lines = [
-        f"run: {summary['mode']} on the {summary['clock']} clock, ended {summary['final_state']}"
+        f"run: {summary['mode']} on the {summary['clock']} clock, ended "
+        + (summary["final_state"] or "in a state the launcher never heard from the supervisor")
         + (f" ({summary['reason']})" if summary.get("reason") else ""),
     ]
     if "cycles" in summary:

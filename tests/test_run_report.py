@@ -320,3 +320,11 @@ def test_run_prints_the_j_metrics_and_what_j1_to_j3_mean_under_compensation() ->
     bare = run_report.format_summary(_judged_summary(compensated=False))
     assert "tracking heave: J1" in bare and "test's quality" not in bare, bare
     assert "summary.json and plots inside it" in bare, bare
+
+
+def test_an_unknown_final_state_is_said_not_left_empty() -> None:
+    """issue 20: a run whose launcher never heard the supervisor printed 'ended  (node ...)'."""
+    summary = _judged_summary(compensated=False)
+    summary.update(final_state="", reason="node recorder exited with code 3 during the run")
+    first = run_report.format_summary(summary).splitlines()[0]
+    assert "ended  (" not in first and "never heard from the supervisor" in first, first

@@ -31,7 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "the supervisor, stop it after the duration, shut down cleanly and write summary.json "
         "and plots into the run's directory: OUT/MODE-CLOCK-YYYYmmdd-HHMMSS (UTC), with "
         "OUT/latest linking to the newest run, so a repeated command never overwrites an earlier "
-        "run. Exit 6: an e-stop ended the run.",
+        "run. The config is checked first, as `config --check --for run` checks it (exit 2, "
+        "before any node starts). Ctrl-C stops the run as its end does (the platform back to "
+        "neutral, the whole stop recorded, reason 'interrupted (Ctrl-C)'), then exits 130; a "
+        "second Ctrl-C brakes with the e-stop. Exit 6: an e-stop ended the run.",
     )
     parser.add_argument("mode", choices=RUN_MODES)
     parser.add_argument("--clock", choices=CLOCK_MODES, default=ClockMode.REALTIME.value)
