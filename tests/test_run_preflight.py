@@ -109,3 +109,28 @@ def test_a_valid_config_passes_the_run_check_with_its_envelope(tmp_path: Path) -
     result = _cli("config", "--check", str(path), "--for", "run")
     assert result.returncode == 0, result.stderr
     assert "valid" in result.stdout and "needs heave" in result.stdout, result.stdout
+
+
+@pytest.mark.parametrize("where", ["heave_servo", "pitch_servo", "assumed"])
+def test_the_plausible_delay_bound_is_0_2_s_inclusive_for_every_delay(where: str) -> None:
+    import dataclasses
+
+    from sim_core.loop.platform_model import AssumedPlatform
+
+    config = load_run_config()
+
+    def with_delay(delay_s: float):  # type: ignore[no-untyped-def]
+        if where == "assumed":
+            axis = AssumedPlatform().heave
+            assumed = AssumedPlatform(heave=dataclasses.replace(axis, delay_s=delay_s))
+            compensation = dataclasses.replace(config.compensation, assumed_platform=assumed)
+            return dataclasses.replace(config, compensation=compensation)
+        servo = dataclasses.replace(getattr(config.platform, where), delay_s=delay_s)
+        return dataclasses.replace(
+            config, platform=dataclasses.replace(config.platform, **{where: servo})
+        )
+
+    preflight.check_plausible(with_delay(0.2))
+    field = "compensation.assumed_platform.heave" if where == "assumed" else f"platform.{where}"
+    with pytest.raises(ConfigError, match=rf"{field}\.delay_s = 0\.201: .*is it 0\.201 ms\?"):
+        preflight.check_plausible(with_delay(0.201))
