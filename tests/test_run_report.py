@@ -216,3 +216,115 @@ def test_a_fault_line_says_what_failed_not_which_run() -> None:
     assert run_report.final_reason(_Run(names.DONE, "stop requested", names.DONE)) == (
         "stop requested"
     )
+
+
+def _loop_run(first_k: int, last_k: int, setpoint_from_k: int, origin_ns: int) -> tuple[dict, dict]:
+    """A realtime run on the 1 ms grid from ``origin_ns`` whose bag holds ticks ``first_k`` to
+    ``last_k`` (setpoints from ``setpoint_from_k``), every signal the free flight's at its loop
+    time; and that free flight (an independent sine, not the code's output)."""
+    times = np.arange(0, 3000) * PERIOD_S
+    reference = {
+        "times_s": times,
+        "heave_m": 0.01 * np.sin(2 * np.pi * 1.5 * times),
+        "pitch_rad": 0.002 * np.sin(2 * np.pi * 2.0 * times),
+        "moment_x_nm": 0.2 * np.sin(2 * np.pi * 3.0 * times),
+    }
+    ks = list(range(first_k, last_k + 1))
+    stamps = [origin_ns + k * MS for k in ks]
+
+    def at(name: str, k: int) -> float:
+        return float(reference[name][k])
+
+    motion = [[at("heave_m", k), at("pitch_rad", k)] for k in ks]
+    series = {
+        topics.PLATFORM_MEASURED: _entry(stamps, motion),
+        topics.MODEL_TARGET: _entry(stamps, motion),
+        topics.BALANCE_WRENCH: _entry(stamps, [[0.0, at("moment_x_nm", k), 0.0] for k in ks]),
+        topics.PLATFORM_SETPOINT: _entry(
+            [s for s, k in zip(stamps, ks, strict=True) if k >= setpoint_from_k],
+            [m for m, k in zip(motion, ks, strict=True) if k >= setpoint_from_k],
+        ),
+    }
+    return series, reference
+
+
+def test_a_lost_head_is_counted_and_the_comparison_aligns_on_the_stamps() -> None:
+    """issue 20: a recorder that lost the first 0.9 s made the plots and J-metrics align the
+    first recorded tick with t = 0 of the free flight (a 95 % 'error'), and the loss unseen."""
+    origin = 1_700_000_000 * 1_000_000_000
+    series, reference = _loop_run(900, 2499, 900, origin)
+    summary, signals = run_report.summarize(series, PERIOD_S, "realtime", reference, 2500)
+    assert summary["cycles_lost_at_head"] == 900 and summary["cycles"] == 2500, summary
+    assert summary["cycles_missing_from_bag"] == 900
+    assert summary["recording_starts_s"] == pytest.approx(0.9)
+    assert signals["t_s"][0] == pytest.approx(0.9)
+    for name in ("heave_m", "pitch_rad", "moment_x_nm"):
+        error = summary["j_metrics"][f"vs_freeflight_{name}"]["normalized_rms_error"]
+        assert error <= 1e-12, (name, error)
+    summary.update(mode="feedback", clock="realtime", final_state=names.FAULT, reason="x")
+    summary.update(bag="b", bag_finalised=True)
+    text = run_report.format_summary(summary)
+    assert "the bag lost the head of the run: its first 900 cycles (0.900 s)" in text, text
+    assert "lacks the supervisor's final state fault" in text, text
+    # without the platform's final count the start is not known, and the summary says so
+    unknown, _ = run_report.summarize(series, PERIOD_S, "realtime", reference, None)
+    assert unknown["cycles_lost_at_head"] is None and unknown["cycles"] == 1600
+    unknown.update(mode="feedback", clock="realtime", final_state="done", reason="", bag="b")
+    unknown.update(bag_finalised=True, supervisor_states=["done"])
+    assert "first tick is not known from the bag" in run_report.format_summary(unknown)
+
+
+def test_ticks_before_the_first_setpoint_do_not_shift_the_comparison() -> None:
+    """A realtime platform ticks before the loop's first answer: the first common stamp is not
+    loop time 0 (a realtime run printed a 93 % moment error for 1.7 %)."""
+    series, reference = _loop_run(0, 1499, 36, 1_798_000_000 * 1_000_000_000)
+    summary, signals = run_report.summarize(series, PERIOD_S, "realtime", reference, 1500)
+    assert summary["cycles_lost_at_head"] == 0 and signals["t_s"][0] == pytest.approx(0.036)
+    error = summary["j_metrics"]["vs_freeflight_moment_x_nm"]["normalized_rms_error"]
+    assert error <= 1e-12, error
+
+
+def test_the_wall_time_is_the_supervisors_running_to_its_end_as_published() -> None:
+    """issue 20: 'wall 0.0 s' for a 0.83 s run (the launcher's view, which lagged the run)."""
+    publish = [10 * MS, 20 * MS, 30 * MS, 30 * MS + 830 * MS]
+    states = [names.IDLE, names.ARMED, names.RUNNING, names.FAULT]
+    series = {topics.SUPERVISOR_STATE: _entry([0, 0, 0, 0], states, publish)}
+    assert run_report.wall_time_s(series) == pytest.approx(0.83)
+    series[topics.SUPERVISOR_STATE] = _entry([0, 0], [names.IDLE, names.ARMED], [0, 1])
+    assert run_report.wall_time_s(series) is None
+
+
+def _judged_summary(compensated: bool) -> dict:
+    comparison = {"rms_error": 1e-3, "peak_error": 4e-3}
+    comparison.update(normalized_rms_error=0.004, normalized_peak_error=0.016)
+    tracking = {"J1_delay_s": 0.0167, "J2_normalized_rms_error": 0.25}
+    tracking["J3_normalized_peak_error"] = 0.4
+    j = {f"vs_freeflight_{n}": comparison for n in ("heave_m", "pitch_rad", "moment_x_nm")}
+    j.update(tracking_heave=tracking, tracking_pitch=tracking)
+    j.update(peak_root_bending_moment_nm=0.25, freeflight_peak_root_bending_moment_nm=0.247)
+    summary, _ = run_report.summarize(_realtime_run(), PERIOD_S, "realtime", None)
+    summary.update(mode="feedback", clock="lockstep", final_state=names.DONE, reason="", bag="b")
+    summary.update(bag_finalised=True, j_metrics=j, j_metrics_window_s=0.5)
+    summary["compensated"] = compensated
+    return summary
+
+
+def test_run_prints_the_j_metrics_and_what_j1_to_j3_mean_under_compensation() -> None:
+    """issue 20: `run` did not print J1-J3 (README says it prints the J-metrics), and nothing
+    said that under compensation the command leads the motion by design."""
+    text = run_report.format_summary(_judged_summary(compensated=True))
+    assert "tracking pitch: J1 delay 16.700 ms, J2 0.2500, J3 0.4000" in text, text
+    assert "vs free flight over the test's 0.500 s (errors as % of the free-flight peak)" in text
+    assert "moment_x_nm  RMS error 0.001 (0.40 %), peak error 0.004 (1.60 %)" in text, text
+    assert "the test's quality is the error against free flight" in text, text
+    bare = run_report.format_summary(_judged_summary(compensated=False))
+    assert "tracking heave: J1" in bare and "test's quality" not in bare, bare
+    assert "summary.json and plots inside it" in bare, bare
+
+
+def test_an_unknown_final_state_is_said_not_left_empty() -> None:
+    """issue 20: a run whose launcher never heard the supervisor printed 'ended  (node ...)'."""
+    summary = _judged_summary(compensated=False)
+    summary.update(final_state="", reason="node recorder exited with code 3 during the run")
+    first = run_report.format_summary(summary).splitlines()[0]
+    assert "ended  (" not in first and "never heard from the supervisor" in first, first

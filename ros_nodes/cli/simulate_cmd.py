@@ -8,9 +8,9 @@ import json
 from pathlib import Path
 from typing import Any
 
+from ros_nodes import run_dirs
 from ros_nodes.cli.common import (
     load_any_config,
-    output_dir,
     progress_bar,
     write_columns_csv,
     write_json,
@@ -41,9 +41,11 @@ from sim_core.studies.simulation import (
 )
 
 DESCRIPTION = """Run the model family offline on the embedded default (or --config) and write, into
---out: time_histories.csv (time_s then one column per signal, SI units in the names, see
-docs/simulation_outputs.md), summary.json, PNG plots and, for freeflight, profile.csv, the motion
-profile for feedforward playback (docs/motion_profile.md).
+a directory of its own under --out (OUT/KIND-YYYYmmdd-HHMMSS, UTC, -2, -3 ... when taken;
+OUT/latest links to the newest, so nothing is overwritten): time_histories.csv (time_s then one
+column per signal, SI units in the names, see docs/simulation_outputs.md), summary.json, PNG
+plots and, for freeflight, profile.csv, the motion profile for feedforward playback
+(docs/motion_profile.md).
   freeflight  the free-flying aircraft in the gust: peaks and the platform envelope it needs;
   clamped     the clamped wing: its peak root bending moment and the overestimate against
               free flight;
@@ -100,7 +102,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "(stiffness and mass a few per cent off; margin always uses it)",
     )
     add_margin_options(parser)
-    parser.add_argument("--out", type=Path, help="output directory (default out/<kind>)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="directory of the simulations: each writes its own subdirectory KIND-YYYYmmdd-HHMMSS, "
+        "DIR/latest links to the newest (default out/<kind>)",
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.set_defaults(handler=run)
@@ -161,7 +169,39 @@ def run(args: argparse.Namespace) -> int:
     config = apply_options(load_any_config(args.config), args)
     if args.kind == "hybrid":  # as `run` does: refuse a gust the platform cannot follow
         check_envelope(config)
-    out = output_dir(args.out or Path("out") / args.kind)
+    # each simulation its own directory under --out (made atomically), OUT/latest the newest
+    parent = args.out or Path("out") / args.kind
+    new_parent = not parent.exists()
+    out = run_dirs.make_run_dir(parent, args.kind)
+    try:
+        code = _simulate_into(config, args, out)
+    except BaseException:
+        if run_dirs.discard_if_empty(out) and new_parent:  # refused before anything was written
+            run_dirs.discard_if_empty(parent)
+        raise
+    run_dirs.point_latest(out)
+    return code
+
+
+def case_text(config: RunConfig, args: argparse.Namespace) -> str:
+    """The case a simulation's plot title names: wing, speed, gust, duration, platform, scheme."""
+    text = (
+        f"{config.wing.name} at {config.flight.speed_m_s:g} m/s, {config.gust.kind} gust, "
+        f"{config.loop.duration_s:g} s"
+    )
+    if getattr(args, "ideal_platform", False):
+        text += ", ideal platform"
+    if getattr(args, "wing_as_built", False):
+        text += ", wing as built"
+    if args.kind == "hybrid":
+        comp = config.compensation
+        text += f", compensation {comp.delay}" if comp.enabled else ", no compensation"
+    if args.config is not None:
+        text += f" ({Path(args.config).name})"
+    return text
+
+
+def _simulate_into(config: RunConfig, args: argparse.Namespace, out: Path) -> int:
     if args.kind == "margin":
         data = run_margin(config, args, out)
         print(json.dumps(data, indent=2) if args.json else format_margin(data, out))
@@ -186,7 +226,14 @@ def run(args: argparse.Namespace) -> int:
             for k in ("platform_delay_s", "stable_as_configured", "unstable_from_total_delay_s")
         }
         result.summary["delay_margin"] = compensated_margins(config)
-    summary = write_outputs(result, config, out, plots=not args.no_plots, reference=reference)
+    summary = write_outputs(
+        result,
+        config,
+        out,
+        plots=not args.no_plots,
+        reference=reference,
+        case=case_text(config, args),
+    )
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -256,6 +303,7 @@ def write_outputs(
     *,
     plots: bool,
     reference: RunResult | None = None,
+    case: str = "",
 ) -> dict[str, Any]:
     summary = {
         "kind": result.kind,
@@ -274,7 +322,7 @@ def write_outputs(
     if plots:
         from ros_nodes.cli.simulate_plots import write_run_plots
 
-        files += write_run_plots(result, out, reference)
+        files += write_run_plots(result, out, reference, case)
     summary["files"] = [str(f) for f in files]
     write_json(out / "summary.json", summary)
     return summary
@@ -336,7 +384,10 @@ def format_summary(kind: str, s: dict[str, Any], out: Path) -> str:
     lines += _loop_lines(s)
     if "final_state" in s:  # what the rules of the run did (docs/safety.md)
         if s["final_state"] == "running":  # the simulated time ran out with the loop running
-            lines.append("  run rules: still running at the end of the simulated time")
+            lines.append(
+                "  run rules: nothing stopped or faulted the run; it ran to the end of the "
+                "simulated time"
+            )
         else:
             lines.append(f"  run ended {s['final_state']}: {s['reason']}")
             lines.append(f"  last stop took {s['last_stop_s']:.3f} s of loop time")
@@ -373,19 +424,24 @@ def _peak_lines(s: dict[str, Any]) -> list[str]:
 
 def _tracking_lines(s: dict[str, Any]) -> list[str]:
     """J1-J3 of the platform's tracking and the errors against free flight."""
-    lines: list[str] = []
-    for axis in ("heave", "pitch"):
-        t = s.get(f"tracking_{axis}")
-        if t:
-            lines.append(
-                f"  tracking {axis}: J1 delay {1000 * t['J1_delay_s']:.3f} ms, "
-                f"J2 {t['J2_normalized_rms_error']:.4f}, J3 {t['J3_normalized_peak_error']:.4f}"
-            )
+    from ros_nodes.run_report import tracking_lines
+
+    comp = s.get("compensation", {})
+    compensated = comp.get("delay", "none") != "none" and (  # a lead only if it assumes a lag
+        max(comp.get("assumed_delay_s", [0.0])) > 0
+        or any(f is not None for f in comp.get("assumed_natural_frequency_hz", []))
+    )
+    lines = tracking_lines(s, compensated)
+    if any(s.get(f"vs_freeflight_{name}") for name in ("heave_m", "pitch_rad", "moment_x_nm")):
+        lines.append(
+            f"  vs free flight over the {s['duration_s']:g} s run (errors as % of the free-flight "
+            "peak):"
+        )
     for name in ("heave_m", "pitch_rad", "moment_x_nm"):
         e = s.get(f"vs_freeflight_{name}")
         if e:
             lines.append(
-                f"  vs free flight {name:12s} RMS {e['rms_error']:.4g} "
+                f"    {name:12s} RMS {e['rms_error']:.4g} "
                 f"({_percent(e['normalized_rms_error'])}), "
                 f"peak {e['peak_error']:.4g} ({_percent(e['normalized_peak_error'])})"
             )

@@ -25,10 +25,16 @@ from ros_nodes.launcher.transport import Network, apply_transport, describe, par
 from sim_core.errors import ConfigError
 from sim_core.run.modes import CLOCK_MODES, RUN_MODES, ClockMode, RunMode
 
+READY_WAIT_S = 20.0
+"""How long the launcher waits for the nodes' own reports of readiness before it arms (then it
+arms anyway, retrying while the supervisor refuses)."""
+
 
 def _default_out(mode: str, clock: str) -> Path:
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / f"{mode}-{clock}-{stamp}"
+    """A new run directory under ``runs`` (made atomically, as ``hybrid-tunnel run`` makes it)."""
+    from ros_nodes import run_dirs
+
+    return run_dirs.new_run_dir(run_dirs.DEFAULT_PARENT, mode, clock)
 
 
 class Launch:
@@ -58,8 +64,9 @@ class Launch:
         if not 0 <= options.rt_priority <= 99:
             raise ConfigError(f"--rt-priority = {options.rt_priority}: expected 0 to 99")
         self.bag = options.out or _default_out(options.mode, options.clock)
-        if self.bag.exists():
-            raise ConfigError(f"--out {self.bag}: exists already; not overwriting")
+        if self.bag.exists() and (not self.bag.is_dir() or any(self.bag.iterdir())):
+            # an empty directory is the run's own (ros_nodes.run_dirs made it, atomically)
+            raise ConfigError(f"--out {self.bag}: exists already and is not empty; not overwriting")
         self.nodes = names.required_nodes(options.mode, options.clock)
         self.transport = parse_transport(options.transport)
         self.network = Network(tuple(options.peers), options.interface)
@@ -83,6 +90,12 @@ class Launch:
         self.died: NodeProcess | None = None
         self.interrupted = False
         """SIGINT or SIGTERM arrived (the run stops at the next wait)."""
+        self.interrupt_stopping = False
+        """The orderly stop of an interrupt is under way: a further signal brakes instead."""
+        self.interrupt_count = 0
+        """Signals that arrived (set by :func:`launch`'s handlers)."""
+        self.interrupt_signal = ""
+        """The first of them by name (``SIGINT``, ``SIGTERM``), or ``""``."""
         self.started_wall: float | None = None
         self.ended_wall: float | None = None
 
@@ -113,7 +126,7 @@ class Launch:
             if process.returncode is not None and process.stop_signal_sent is None:
                 self.died = process
                 raise NodeDied(process)
-        if self.interrupted:
+        if self.interrupted and (not self.interrupt_stopping or self.interrupt_count > 1):
             raise KeyboardInterrupt
 
     # --- phases ----------------------------------------------------------------------------
@@ -160,8 +173,33 @@ class Launch:
             self.say(f"running ({', '.join(self.nodes)})")
         self.started_wall = time.monotonic()
 
+    def _unready(self, client: SupervisorClient) -> list[str]:
+        """The nodes whose diagnostics do not yet say they are ready for a run (configured, and
+        for the recorder every control topic matched): what the supervisor's arm checks."""
+        from sim_core.run.liveness import CONFIGURED
+
+        values = client.node_values
+        unready = [
+            node
+            for node in self.nodes
+            if node != names.SUPERVISOR
+            and values.get(node, {}).get("lifecycle", "") not in CONFIGURED
+        ]
+        if names.RECORDER in self.nodes and values.get(names.RECORDER, {}).get(
+            "unmatched_topics", "?"
+        ):
+            unready.append(names.RECORDER)
+        return unready
+
     def _arm_and_start(self, client: SupervisorClient) -> None:
         deadline = time.monotonic() + self.options.graph_timeout_s
+        try:  # the nodes' own reports first: an arm sent before would only be refused (and logged)
+            client.spin_until(
+                lambda: not self._unready(client), READY_WAIT_S, "the nodes to be ready"
+            )
+        except RunError as error:
+            if isinstance(error, NodeDied):
+                raise
         while True:  # arming waits for every node to report itself configured
             ok, message = client.call(topics.SUPERVISOR_ARM)
             if ok:
@@ -176,6 +214,21 @@ class Launch:
         client.spin_until(lambda: client.state in (names.RUNNING, *names.ENDED), 30.0, "running")
         if client.state != names.RUNNING:
             raise RunError(f"the run did not start: {client.state} ({client.reason})")
+
+    def stop_on_interrupt(self) -> None:
+        """Ctrl-C (or SIGTERM) while running: the stop of the end of a run (``/supervisor/stop``,
+        the platform back to neutral), waited for as at the end, so the supervisor ends ``done``
+        and the bag holds the whole stop. Before the run runs (or on a second signal, or if the
+        stop is refused) nothing is done here: :meth:`shutdown` brakes with the e-stop."""
+        client = self.client
+        if client is None or client.state not in (names.RUNNING, names.STOPPING):
+            return
+        self.interrupt_stopping = True
+        if client.state == names.RUNNING:
+            ok, message = client.call(topics.SUPERVISOR_STOP)
+            if not ok and client.state == names.RUNNING:
+                raise RunError(f"stop refused: {message}")
+        self._await_end(client)
 
     def run(self) -> None:
         client = self.client
@@ -198,6 +251,11 @@ class Launch:
             ok, message = client.call(topics.SUPERVISOR_STOP)
             if not ok and client.state == names.RUNNING:
                 raise RunError(f"stop refused: {message}")
+        self._await_end(client)
+
+    def _await_end(self, client: SupervisorClient) -> None:
+        """Wait (bounded) for the end of a stop, its reason and the platform's final report."""
+        ended = names.ENDED
         client.spin_until(
             lambda: client.state in ended, self.options.stop_timeout_s, "the run to stop"
         )
