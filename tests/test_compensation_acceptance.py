@@ -256,13 +256,15 @@ def test_the_model_platform_identify_fits_meets_the_bounds(setup, timing_bounds,
 
 def _loop_with_monitor(run, parts, tunnel, **monitor_options):
     """simulate_hybrid's loop with the synchronisation monitor built with ``monitor_options``
-    (to leave one criterion alone, or none); returns (loop, when the guard tripped or None)."""
+    (to leave one criterion alone, or none) and without the fidelity estimate's fault bound (a
+    backstop of its own); returns (loop, when the guard tripped or None)."""
     from sim_core.run.sync_watchdog import SyncWatchdog
     from sim_core.studies.hybrid_loop import HybridLoop
 
     loop = HybridLoop(run, parts, tunnel_parts=tunnel)
     old = loop.model.watchdog
     loop.model.watchdog = SyncWatchdog(run.loop.period_s, old.lead_periods, **monitor_options)
+    loop.model.fidelity = None
     guard_at = None
     for k in range(run.n_steps):
         t = k * run.loop.period_s

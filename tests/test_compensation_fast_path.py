@@ -43,6 +43,7 @@ class ReferencePrediction:
         self.picks = [WRENCH.index(name) for name in ROOT_LOADS]
         self.rows = fast.aircraft_model.output_index(TARGET_NAMES)
         self.target = np.zeros((3, 2))
+        self.load_correction = np.zeros(2)  # what the fidelity estimator reads
 
     def reset(self) -> None:
         self.aircraft.reset()
@@ -55,6 +56,7 @@ class ReferencePrediction:
         assert self.wing.step(u_wing)
         pairs = zip(self.picks, self.loads, strict=True)
         correction = [wrench[m] - self.wing.output[e] for m, e in pairs]
+        self.load_correction[:] = correction
         ahead = t_s + self.horizon_s
         gusts = [self.gust.velocity(ahead), self.gust.velocity(ahead, self.tail_offset_m)]
         assert self.aircraft.step(np.array(gusts + correction))

@@ -138,7 +138,7 @@ def test_simulate_hybrid_with_a_varying_delay_writes_its_summary_and_margins(tmp
         cwd=REPO,
     )
     assert result.returncode in (0, 7), result.stderr + result.stdout
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / "latest" / "summary.json").read_text())
     # a varying delay the compensator takes as fixed costs accuracy: exit 7 when the run's own
     # estimate says so (sim_core.run.fidelity), 0 otherwise
     flagged = not summary["fidelity"]["within_tolerance"]
@@ -183,7 +183,7 @@ def test_simulate_margin_cli_maps_the_specimens_it_is_given(tmp_path, setup) -> 
         cwd=REPO,
     )
     assert result.returncode == 0, result.stderr
-    data = json.loads((tmp_path / "margin.json").read_text())
+    data = json.loads((tmp_path / "latest" / "margin.json").read_text())
     (case,) = data["cases"]
     assert case["axes"] == "pitch" and "1.15" in case["specimen"], case
     wing = wing_as_built(wing_as_built(config.wing), bending=1.15, torsion=1.15, mass=1.0)

@@ -84,8 +84,8 @@ def test_the_servo_delay_is_bounded_as_the_assumed_platform_bounds_it() -> None:
     it) bounds it at 1 s; the servo's own schema says the same."""
     import dataclasses
 
-    from sim_core.loop.platform import ServoAxisConfig
-    from sim_core.loop.platform_model import AssumedAxis
+    from sim_core.loop.platform_config import ServoAxisConfig
+    from sim_core.loop.assumed_platform import AssumedAxis
 
     def upper(cls: type) -> object:
         return {f.name: f for f in dataclasses.fields(cls)}["delay_s"].metadata["le"]
@@ -115,7 +115,7 @@ def test_a_valid_config_passes_the_run_check_with_its_envelope(tmp_path: Path) -
 def test_the_plausible_delay_bound_is_0_2_s_inclusive_for_every_delay(where: str) -> None:
     import dataclasses
 
-    from sim_core.loop.platform_model import AssumedPlatform
+    from sim_core.loop.assumed_platform import AssumedPlatform
 
     config = load_run_config()
 

@@ -66,7 +66,7 @@ class FidelityConfig(Validated):
         gt=0,
     )
     fault_bound: float = param(
-        1.0,
+        2.0,
         description="estimated root-moment error at which the model stage faults the run "
         "(the loop is too far from free flight to go on)",
         gt=0,
