@@ -30,6 +30,7 @@ from std_msgs.msg import String
 from msgs_py import convert, qos, topics
 from ros_nodes import names
 from ros_nodes.executor import LeanExecutor
+from ros_nodes.teardown import participant_teardown
 from ros_nodes.tunables import Tunables
 from sim_core.config.node_options import NodeOptions
 from sim_core.config.run_config import RunConfig, load_run_config
@@ -336,11 +337,16 @@ class _Process:
             close = getattr(self.node, "close", None)
             if close is not None:
                 close()
-            self.node.destroy_node()
-        try:
-            rclpy.try_shutdown()
-        except _rclpy.RCLError:
-            pass  # a signal's handler shut the context down meanwhile (rcl_shutdown already called)
+        # The endpoints and the DDS participant go one process of the domain at a time: Fast DDS
+        # 2.14 can spin forever destroying a participant while another one changes its endpoints
+        # (ros_nodes.teardown).
+        with participant_teardown():
+            if self.node is not None:
+                self.node.destroy_node()
+            try:
+                rclpy.try_shutdown()
+            except _rclpy.RCLError:
+                pass  # a signal's handler shut the context down meanwhile (rcl_shutdown called)
         # Free the frozen start-up objects while the interpreter is whole: left to its shutdown,
         # nanobind (ruckig) reports the setpoint generator's objects as leaked instances.
         self.node = self.executor = None

@@ -9,18 +9,16 @@ from __future__ import annotations
 import fcntl
 import os
 import random
-import tempfile
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import IO
 
 from ros_nodes.launcher.errors import RunError
+from ros_nodes.teardown import LOCK_DIR
 from sim_core.errors import ConfigError
 
 DOMAIN_RANGE = (100, 169)
 """Domain ids the launcher picks from (tests use their own range; 0..232 are valid)."""
-LOCK_DIR = Path(tempfile.gettempdir()) / "hybrid_tunnel_domains"
 
 
 @dataclass
