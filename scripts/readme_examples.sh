@@ -13,11 +13,18 @@
 #   lockstep run (it lists the run's sockets); the `nft` lines run as root in a scratch network
 #   namespace (the host's firewall is left alone); the block for a full ROS 2 install runs only
 #   where /opt/ros/jazzy exists. What cannot run here is listed as not run, with the reason.
-# - Realtime runs (`run` without `--clock lockstep`) need real-time scheduling to track (README):
-#   without it a run may end in fault, so for them exit 1 is reported but accepted.
+# - The script never changes the clone's venv: an install line of the Development section
+#   (`.venv/bin/pip install ...`) runs only with --with-benchmarks (the mutation runs that need it
+#   run only then too), in a scratch copy of the clone with its own new venv, where the mutation
+#   lines then run; without --with-benchmarks it is listed as not run.
+# - A realtime run (`run` without `--clock lockstep`) passes only if it ended `done` (exit 0 and
+#   the summary's "ended done"); on a machine without real-time scheduling one may end in fault,
+#   and is then reported as failed, not accepted.
 # - A command continued over lines (a trailing backslash) is run as one; a distributed run naming
 #   an interface this machine does not have must be refused (exit 2, a config error); a run with
-#   the console waits for the operator at the page: it must still be serving after 30 s.
+#   the console waits for the operator at the page: it must still be serving after 30 s, and the
+#   operator's Ctrl-C then (SIGINT from `timeout --preserve-status -s INT`, which passes on the
+#   run's own exit code instead of its 124) must end it as an interrupted run: the launcher's 130.
 # - The files the examples name as the user's own (my_run.yaml, my_wing.yaml) are written first:
 #   the embedded default run config and the thesis wing. out/freeflight/profile.csv (played by a
 #   feedforward example) comes from the `simulate freeflight --out out/freeflight` example, which
@@ -70,19 +77,32 @@ PY
 
 failed=0
 ran=0
-run_one() {  # run_one ACCEPTED_CODES COMMAND
-  local accepted="$1" command="$2" code
+run_one() {  # run_one ACCEPTED_CODES COMMAND [NEEDLE]: passes on an accepted exit code (and,
+  # given NEEDLE, an output line containing it)
+  local accepted="$1" command="$2" needle="${3:-}" code
   echo "\$ $command"
   (cd "$WORK" && bash -c "$command") > "$WORK/last.log" 2>&1
   code=$?
   tail -n 4 "$WORK/last.log" | sed 's/^/    /'
   ran=$((ran + 1))
-  if [[ " $accepted " == *" $code "* ]]; then
-    echo "    -> exit $code (expected: $accepted)"
-  else
+  if [[ " $accepted " != *" $code "* ]]; then
     echo "    -> exit $code, expected $accepted: FAILED"
     failed=$((failed + 1))
+  elif [[ -n "$needle" ]] && ! grep -qF -- "$needle" "$WORK/last.log"; then
+    echo "    -> exit $code, but no line with '$needle' in its output: FAILED"
+    failed=$((failed + 1))
+  else
+    echo "    -> exit $code (expected: $accepted${needle:+, with '$needle'})"
   fi
+}
+
+DEV=""  # a scratch copy of the clone with its own venv, for the Development install lines
+dev_clone() {  # dev_clone: make $DEV (once): the clone's files without its venv and outputs
+  [[ -n "$DEV" ]] && return
+  DEV="$WORK/dev_clone"
+  mkdir -p "$DEV"
+  tar -C "$REPO" --exclude=./.venv --exclude=./runs --exclude=./out -cf - . | tar -C "$DEV" -xf -
+  python3 -m venv "$DEV/.venv"
 }
 
 skipped=0
@@ -140,9 +160,19 @@ for line in "${EXAMPLES[@]}"; do
     during_a_run "$line"
     continue
   fi
+  if [[ "$line" == .venv/bin/pip\ * ]]; then  # an install: never into the clone's venv
+    if [[ $WITH_BENCHMARKS == 1 ]]; then
+      dev_clone
+      run_one "0" "cd '$DEV' && $line"
+    else
+      skip "installs into the clone's venv, which this script leaves alone; --with-benchmarks runs it in a scratch copy with its own venv" "$line"
+    fi
+    continue
+  fi
   if [[ "$line" == .venv/bin/python\ tools/mutation_test.py\ [a-z]* && "$line" != *--list* ]]; then
     if [[ $WITH_BENCHMARKS == 1 ]]; then
-      run_one "0" "cd '$REPO' && $line"
+      dev_clone
+      run_one "0" "cd '$DEV' && $line"  # where the install line above put mutmut
     else
       echo "(skipped: $line; minutes per kernel, --with-benchmarks runs it)"
     fi
@@ -176,7 +206,7 @@ for line in "${EXAMPLES[@]}"; do
     continue
   fi
   if [[ "$line" == *"--console"* ]]; then  # serves the page until the operator's Ctrl-C
-    run_one "124" "timeout -s INT 30 $line"
+    run_one "130" "timeout --preserve-status -k 30 -s INT 30 $line"
     continue
   fi
   if [[ "$line" == *"--interface "* ]] && ! ip link show "$(sed 's/.*--interface \([^ ]*\).*/\1/' <<<"$line")" >/dev/null 2>&1; then
@@ -184,7 +214,7 @@ for line in "${EXAMPLES[@]}"; do
     continue
   fi
   if [[ "$line" == "hybrid-tunnel run "* && "$line" != *"--clock lockstep"* ]]; then
-    run_one "0 1" "$line"
+    run_one "0" "$line" "ended done"
     continue
   fi
   run_one "0" "$line"

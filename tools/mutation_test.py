@@ -3,7 +3,7 @@
 Each kernel is mutated alone against the tests that guard it, in a scratch copy of the working
 tree (mutmut writes its ``mutants/`` folder and cache there, never into the repository)::
 
-    pip install -e '.[mutation]'
+    pip install '.[mutation]'   # a regular install: the mutants run from the scratch copy
     python tools/mutation_test.py                      # every kernel below (hours on 2 cores)
     python tools/mutation_test.py theodorsen mcap_scan # some of them (minutes each)
     python tools/mutation_test.py --list
