@@ -335,8 +335,19 @@ def test_kill_recorder_mid_run(tmp_path: Path) -> None:
 
 @pytest.mark.timeout(150)
 def test_frozen_setpoint_publisher(tmp_path: Path) -> None:
-    """SIGSTOP the setpoint publisher: the platform holds (jerk-limited stop) on its own."""
-    with Rig(tmp_path, "realtime") as rig:
+    """SIGSTOP the setpoint publisher: the platform holds (jerk-limited stop) on its own.
+
+    The supervisor's stale-wrench and heartbeat watchdogs are raised (as in the overrun test):
+    they watch other things (test_kill_load_source_mid_run, test_kill_recorder_mid_run), and on a
+    loaded machine the 0.5 s wrench watchdog could trip on a starved loop before the platform's
+    own 1 s hold, which is what this test is about."""
+    extra = {
+        names.SUPERVISOR: {
+            "supervisor.wrench_timeout_s": 5.0,
+            "supervisor.heartbeat_timeout_s": 10.0,
+        }
+    }
+    with Rig(tmp_path, "realtime", extra) as rig:
         rig.start()
         rig.wait_setpoints(300)
         rig.kill(names.SETPOINT, signal.SIGSTOP)
