@@ -285,3 +285,31 @@ def recorded_config(arrays: BagArrays) -> tuple[Any, str]:
         off = dataclasses.replace(config.compensation, enabled=False)
         return dataclasses.replace(config, compensation=off), BEFORE_COMPENSATION
     return config, ""
+
+
+# --- the platform's record: what was commanded and what was measured ---------------------------
+
+
+def platform_record(arrays: BagArrays) -> Any:
+    """The :class:`~sim_core.studies.identify.Record` of a run's platform: the setpoints
+    (``/platform/setpoint``, the command sent at ``t_k``) and the measured states
+    (``/platform/measured`` at ``t_k``) at the stamps both topics have, the first ``n + 1`` of
+    them: ``command`` the first ``n`` setpoints, ``measured`` all ``n + 1`` states. Stamps off
+    the loop grid (a step missing on a topic) are kept, for the identification to refuse."""
+    from sim_core.studies.identify import Record
+
+    stamps, values = arrays.aligned((topics.PLATFORM_SETPOINT, topics.PLATFORM_MEASURED))
+    if stamps.size < 2:
+        raise DataError(
+            f"bag {arrays.path}: {stamps.size} steps with both a setpoint and a measured state "
+            f"({len(arrays.topics.get(topics.PLATFORM_SETPOINT, ()))} on "
+            f"{topics.PLATFORM_SETPOINT}); expected a run's record"
+        )
+    steps = np.diff(stamps)
+    period_ns = int(np.median(steps))
+    return Record(
+        command=np.asarray(values[topics.PLATFORM_SETPOINT][:-1], dtype=np.float64),
+        measured=np.asarray(values[topics.PLATFORM_MEASURED], dtype=np.float64),
+        stamps_ns=stamps,
+        period_s=period_ns * S_PER_NS,
+    )

@@ -19,6 +19,7 @@ from sim_core.errors import ConfigError
 from sim_core.loop.platform import PRESETS, Platform, PlatformConfig
 from sim_core.loop.platform_model import AssumedPlatform, write_assumed_platform
 from sim_core.studies.identify import AxisFit, Record, check_fits, identify, record_offline
+from sim_core.studies.identify_run import RunAxisFit
 from sim_core.studies.multisine import Excitation, ExcitationConfig, design_excitation
 
 DESCRIPTION = """Drive each axis of the platform in turn with a multisine inside a reduced
@@ -27,9 +28,12 @@ envelope, fit delay, natural frequency (bandwidth), damping and gain per axis, a
 its residual and SNR), frequency_response.csv and bode.png (measured against fitted).
 Offline (default) the simulated platform of --config/--preset is driven; with --ros the platform
 node on the ROS graph (or a real driver publishing the same topics) is, through
-/platform/setpoint and /platform/measured. A record that cannot give a trustworthy model (too
-short, stamps off the loop grid, saturated, no response, model not fitting) is refused with the
-reason and exit code 5."""
+/platform/setpoint and /platform/measured. With --bag nothing is driven: the platform is
+identified from a recorded run's own commanded (/platform/setpoint) and measured
+(/platform/measured) motion, by an output-error fit over the band where the command has energy.
+A record that cannot give a trustworthy model (too short, stamps off the loop grid, saturated, no
+response, too little command energy to pin an axis's delay or servo down, model not fitting) is
+refused with the reason and exit code 5."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -46,6 +50,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     add("--config", type=Path, help="run config: platform and envelope (default: thesis case)")
     add("--preset", choices=PRESETS, help="use this platform preset instead of the config's")
     add("--ros", action="store_true", help="identify the platform node over ROS, not offline")
+    add(
+        "--bag",
+        type=Path,
+        metavar="RUN_DIR_OR_BAG",
+        help="identify from a recorded run (a run directory, bag directory or .mcap): its "
+        "setpoints against its measured motion; the limits come from the bag's config",
+    )
     add("--clock", choices=("lockstep", "realtime"), default="realtime", help="--ros clock mode")
     add(
         "--spawn-platform",
@@ -141,28 +152,45 @@ def _spawn_platform(config: RunConfig, clock: str, domain_id: int, work_dir: Pat
 
 
 def _axis_summary(fit: AxisFit) -> dict[str, Any]:
-    return {
+    summary = {
         **to_mapping(fit.model),
         "bandwidth_3db_hz": fit.model.bandwidth_3db_hz(),
         "equivalent_delay_s": fit.model.equivalent_delay_s(),
         "fit_error": fit.fit_error,
         "snr": fit.snr,
     }
+    if isinstance(fit, RunAxisFit):
+        summary["band_hz"] = list(fit.band_hz)
+        summary["standard_errors"] = dict(fit.standard_errors)
+        summary["noise_std"] = fit.noise_std
+    return summary
 
 
 def _write_response_csv(path: Path, fits: tuple[AxisFit, AxisFit]) -> Path:
-    columns = {"frequency_hz": fits[0].frequencies_hz}
+    """One row per line; the lines of a multisine are both axes', a run's are each axis's own
+    (then a ``{axis}_frequency_hz`` column each, the shorter padded with nan)."""
+    shared = fits[0].frequencies_hz.shape == fits[1].frequencies_hz.shape and np.array_equal(
+        fits[0].frequencies_hz, fits[1].frequencies_hz
+    )
+    columns = {"frequency_hz": fits[0].frequencies_hz} if shared else {}
     for fit in fits:
+        if not shared:
+            columns[f"{fit.axis}_frequency_hz"] = fit.frequencies_hz
         for label, values in (("measured", fit.measured), ("fitted", fit.fitted)):
             columns[f"{fit.axis}_{label}_magnitude"] = np.abs(values)
             columns[f"{fit.axis}_{label}_phase_deg"] = np.degrees(np.unwrap(np.angle(values)))
         columns[f"{fit.axis}_measured_sigma"] = fit.noise
-    data = np.column_stack(list(columns.values()))
+    rows = max(values.shape[0] for values in columns.values())
+    data = np.full((rows, len(columns)), np.nan)
+    for i, values in enumerate(columns.values()):
+        data[: values.shape[0], i] = values
     np.savetxt(path, data, delimiter=",", header=",".join(columns), comments="")
     return path
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.bag is not None:
+        return _run_from_bag(args)
     config = _config(args)
     excitation = _excitation(args, config)
     out = output_dir(args.out)
@@ -189,6 +217,20 @@ def run(args: argparse.Namespace) -> int:
     }
     if not args.ros or args.spawn_platform:
         summary["simulated_platform"] = to_mapping(AssumedPlatform.from_platform(config.platform))
+    _finish(args, out, summary, files, model, fits)
+    return 0
+
+
+def _finish(
+    args: argparse.Namespace,
+    out: Path,
+    summary: dict[str, Any],
+    files: list[str],
+    model: AssumedPlatform,
+    fits: tuple[AxisFit, AxisFit],
+) -> None:
+    """Write identify.json, refuse a fit that does not describe the record, write the model and
+    print the summary."""
     files.append(str(write_json(out / "identify.json", summary)))
     check_fits(fits, args.max_fit_error)  # refused: the figures are written, the model is not
     files.append(str(write_assumed_platform(out / "platform_model.yaml", model)))
@@ -201,6 +243,44 @@ def run(args: argparse.Namespace) -> int:
         for fit in fits:
             print(_line(fit))
         print("wrote " + ", ".join(files))
+
+
+def _run_from_bag(args: argparse.Namespace) -> int:
+    """``--bag``: identify from a recorded run's setpoints and measured states."""
+    from msgs_py.bag_arrays import platform_record, read_bag_arrays, recorded_config
+    from sim_core.studies.identify_run import identify_run
+
+    if args.ros or args.spawn_platform or args.preset:
+        raise ConfigError(
+            "--bag: identifies from the record alone; expected no --ros, --spawn-platform or "
+            "--preset"
+        )
+    arrays = read_bag_arrays(args.bag)
+    if arrays.config_text:
+        config, _ = recorded_config(arrays)
+    else:
+        config = _config(args)
+    record = platform_record(arrays)
+    out = output_dir(args.out)
+    duration_s = record.command.shape[0] * record.period_s
+    source = f"hybrid-tunnel platform identify, from the run {args.bag}, record of {duration_s:.1f} s"
+    model, fits = identify_run(record, config.platform.limits(), source=source)
+    files = [str(_write_response_csv(out / "frequency_response.csv", fits))]
+    if not args.no_plots:
+        from ros_nodes.cli.platform_plots import write_bode_plot
+
+        files.append(str(write_bode_plot(fits, out)))
+    summary: dict[str, Any] = {
+        "kind": "platform_identify",
+        "where": "bag",
+        "bag": str(args.bag),
+        "duration_s": duration_s,
+        "heave": _axis_summary(fits[0]),
+        "pitch": _axis_summary(fits[1]),
+    }
+    if arrays.config_text:
+        summary["simulated_platform"] = to_mapping(AssumedPlatform.from_platform(config.platform))
+    _finish(args, out, summary, files, model, fits)
     return 0
 
 
