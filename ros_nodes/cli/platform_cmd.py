@@ -19,7 +19,7 @@ from sim_core.errors import ConfigError
 from sim_core.loop.platform import PRESETS, Platform, PlatformConfig
 from sim_core.loop.platform_model import AssumedPlatform, write_assumed_platform
 from sim_core.studies.identify import AxisFit, Record, check_fits, identify, record_offline
-from sim_core.studies.identify_run import RunAxisFit
+from sim_core.studies.identify_run import MIN_BAND_HZ, RunAxisFit
 from sim_core.studies.multisine import Excitation, ExcitationConfig, design_excitation
 
 DESCRIPTION = """Drive each axis of the platform in turn with a multisine inside a reduced
@@ -77,6 +77,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="peaks as a fraction of stroke, velocity, acceleration and jerk limits",
     )
     add("--max-fit-error", type=float, default=0.05, help="refuse a fit above this residual")
+    add(
+        "--min-band-hz",
+        type=float,
+        default=MIN_BAND_HZ,
+        help="--bag: refuse an axis whose command stands out of the noise only below this "
+        "frequency (Hz)",
+    )
     add("--out", type=Path, default=Path("out/platform_identify"), help="output directory")
     add("--no-plots", action="store_true", help="skip bode.png")
     add("--json", action="store_true", help="print the summary as JSON")
@@ -172,7 +179,7 @@ def _write_response_csv(path: Path, fits: tuple[AxisFit, AxisFit]) -> Path:
     shared = fits[0].frequencies_hz.shape == fits[1].frequencies_hz.shape and np.array_equal(
         fits[0].frequencies_hz, fits[1].frequencies_hz
     )
-    columns = {"frequency_hz": fits[0].frequencies_hz} if shared else {}
+    columns: dict[str, np.ndarray] = {"frequency_hz": fits[0].frequencies_hz} if shared else {}
     for fit in fits:
         if not shared:
             columns[f"{fit.axis}_frequency_hz"] = fit.frequencies_hz
@@ -182,8 +189,8 @@ def _write_response_csv(path: Path, fits: tuple[AxisFit, AxisFit]) -> Path:
         columns[f"{fit.axis}_measured_sigma"] = fit.noise
     rows = max(values.shape[0] for values in columns.values())
     data = np.full((rows, len(columns)), np.nan)
-    for i, values in enumerate(columns.values()):
-        data[: values.shape[0], i] = values
+    for i, column in enumerate(columns.values()):
+        data[: column.shape[0], i] = column
     np.savetxt(path, data, delimiter=",", header=",".join(columns), comments="")
     return path
 
@@ -217,7 +224,7 @@ def run(args: argparse.Namespace) -> int:
     }
     if not args.ros or args.spawn_platform:
         summary["simulated_platform"] = to_mapping(AssumedPlatform.from_platform(config.platform))
-    _finish(args, out, summary, files, model, fits)
+    _finish(args, out, summary, files, model=model, fits=fits)
     return 0
 
 
@@ -226,6 +233,7 @@ def _finish(
     out: Path,
     summary: dict[str, Any],
     files: list[str],
+    *,
     model: AssumedPlatform,
     fits: tuple[AxisFit, AxisFit],
 ) -> None:
@@ -263,8 +271,12 @@ def _run_from_bag(args: argparse.Namespace) -> int:
     record = platform_record(arrays)
     out = output_dir(args.out)
     duration_s = record.command.shape[0] * record.period_s
-    source = f"hybrid-tunnel platform identify, from the run {args.bag}, record of {duration_s:.1f} s"
-    model, fits = identify_run(record, config.platform.limits(), source=source)
+    source = (
+        f"hybrid-tunnel platform identify, from the run {args.bag}, record of {duration_s:.1f} s"
+    )
+    model, fits = identify_run(
+        record, config.platform.limits(), source=source, min_band_hz=args.min_band_hz
+    )
     files = [str(_write_response_csv(out / "frequency_response.csv", fits))]
     if not args.no_plots:
         from ros_nodes.cli.platform_plots import write_bode_plot
@@ -280,7 +292,7 @@ def _run_from_bag(args: argparse.Namespace) -> int:
     }
     if arrays.config_text:
         summary["simulated_platform"] = to_mapping(AssumedPlatform.from_platform(config.platform))
-    _finish(args, out, summary, files, model, fits)
+    _finish(args, out, summary, files, model=model, fits=fits)
     return 0
 
 

@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,7 +49,7 @@ from sim_core.errors import RecordError
 from sim_core.loop.platform import AxisLimits
 from sim_core.loop.platform_model import AssumedAxis, AssumedPlatform
 from sim_core.loop.tick import AXES
-from sim_core.studies.identify import NO_SERVO_FACTOR, AxisFit, Record, _model
+from sim_core.studies.identify import NO_SERVO_FACTOR, AxisFit, Record
 
 FloatArray = NDArray[np.float64]
 
@@ -58,9 +59,10 @@ SERVO_SD = 0.10 / 3.0
 """Largest relative standard error of the natural frequency and the damping (3 sigma: 10 %)."""
 BAND_SNR = 10.0
 """A frequency is in the command's band where ``|C(f)|`` is this far above the noise's DFT."""
-NO_SERVO_F = 10.0
-"""The fit without servo is kept when its cost exceeds the servo fit's by less than this many
-noise variances (an F-test for the two servo parameters, 99 %)."""
+MIN_BAND_HZ = 10.0
+"""The command must stand out of the noise up to at least this frequency (default): a servo
+beyond ``NO_SERVO_FACTOR`` times the band's top is not seen (its lag is taken as delay), so a
+narrow record could call a 12 Hz servo a pure delay."""
 MIN_TICKS = 200
 """A record must hold at least this many commanded ticks."""
 
@@ -122,11 +124,12 @@ def check_run_record(record: Record, limits: tuple[AxisLimits, AxisLimits]) -> N
         state = record.measured[:, :, axis]
         margin = 1e-3 * (lim.stroke_max - lim.stroke_min)
         checks = (
-            ("reached its end stop", (state[:, 0] >= lim.stroke_max - margin)
-             | (state[:, 0] <= lim.stroke_min + margin)),
+            (
+                "reached its end stop",
+                (state[:, 0] >= lim.stroke_max - margin) | (state[:, 0] <= lim.stroke_min + margin),
+            ),
             ("reached its velocity limit", np.abs(state[:, 1]) >= 0.999 * lim.max_velocity),
-            ("reached its acceleration limit",
-             np.abs(state[:, 2]) >= 0.999 * lim.max_acceleration),
+            ("reached its acceleration limit", np.abs(state[:, 2]) >= 0.999 * lim.max_acceleration),
         )
         for what, hit in checks:
             if hit.any():
@@ -136,11 +139,13 @@ def check_run_record(record: Record, limits: tuple[AxisLimits, AxisLimits]) -> N
                 )
 
 
-def _simulate(params: FloatArray, spectrum: NDArray[np.complex128], f_hz: FloatArray,
-              n: int, servo: bool) -> FloatArray:
-    """The model's response to the zero-padded command whose spectrum is ``spectrum``."""
-    response = spectrum * _model(params, f_hz, servo)
-    return np.fft.irfft(response, 2 * n)[:n]
+def _response(params: FloatArray, f_hz: FloatArray) -> NDArray[np.complex128]:
+    """``g exp(-s tau) / (1 + a_1 s + a_2 s^2)`` of ``params = (tau, g, a_1, a_2)``: the model
+    with ``a_1 = 2 zeta / omega_n`` and ``a_2 = 1 / omega_n^2``, smooth through ``a_1 = a_2 = 0``
+    (no servo lag), so the covariance of the delay is defined with a servo or without."""
+    tau, gain, a1, a2 = params
+    s = 2j * np.pi * f_hz
+    return np.asarray(gain * np.exp(-s * tau) / (1.0 + a1 * s + a2 * s * s), dtype=np.complex128)
 
 
 def _equivalent_delay(u: FloatArray, y: FloatArray, period_s: float) -> float:
@@ -158,43 +163,80 @@ def _equivalent_delay(u: FloatArray, y: FloatArray, period_s: float) -> float:
 @dataclass(frozen=True)
 class _Solution:
     params: FloatArray
+    """``(tau, g, a_1, a_2)`` (:func:`_response`)."""
     cost: float
+    """Sum of squared residuals."""
     covariance: FloatArray
-    servo: bool
+    """Of the free parameters, ``sigma^2 (J^T J)^-1`` (infinite where ``J^T J`` is singular)."""
+    residual: FloatArray
 
 
-def _solve(u: FloatArray, y: FloatArray, period_s: float, servo: bool,
-           tau_eq: float) -> _Solution:
-    n = u.size
-    f_hz = np.fft.rfftfreq(2 * n, period_s)
-    spectrum = np.fft.rfft(u, 2 * n)
+class _Problem:
+    """The output-error problem of one axis: ``u`` commanded, ``y`` measured, from rest."""
 
-    def residual(params: FloatArray) -> FloatArray:
-        return _simulate(params, spectrum, f_hz, n, servo) - y
+    def __init__(self, u: FloatArray, y: FloatArray, period_s: float) -> None:
+        self.u, self.y, self.period_s = u, y, period_s
+        self.n = u.size
+        self.f_hz: FloatArray = np.asarray(np.fft.rfftfreq(2 * self.n, period_s), np.float64)
+        self.spectrum: NDArray[np.complex128] = np.asarray(
+            np.fft.rfft(u, 2 * self.n), np.complex128
+        )
 
-    if servo:
-        lower, upper = [0.0, 1e-3, 0.05, 0.05], [1.0, 100.0, 0.45 / period_s, 5.0]
-        starts = []
-        for share in (0.25, 0.5, 0.75):
-            lag = max((1 - share) * tau_eq, 2 * period_s)
-            starts.append([share * tau_eq, 1.0, 2 * 0.7 / (2 * math.pi * lag), 0.7])
-        scale = [period_s, 1e-2, 1.0, 0.1]
-    else:
-        lower, upper = [0.0, 1e-3], [1.0, 100.0]
-        starts = [[tau_eq, 1.0]]
-        scale = [period_s, 1e-2]
-    best = None
-    for x0 in starts:
-        x0 = np.clip(x0, lower, upper)
-        solution = least_squares(residual, x0, bounds=(lower, upper), x_scale=scale)
-        if best is None or solution.cost < best.cost:
-            best = solution
-    assert best is not None
-    dof = max(n - len(best.x), 1)
-    sigma2 = 2.0 * best.cost / dof
-    jtj = best.jac.T @ best.jac
-    covariance = sigma2 * np.linalg.pinv(jtj)
-    return _Solution(best.x, 2.0 * best.cost, covariance, servo)
+    def fit(
+        self,
+        starts: list[list[float]],
+        *,
+        tau: float | None = None,
+        servo: bool = True,
+        a2_min: float = 0.0,
+    ) -> _Solution:
+        """The least-squares fit from each start, the best kept; ``tau`` fixes the delay,
+        ``servo=False`` fixes ``a_1 = a_2 = 0``, ``a2_min`` bounds the servo's ``f_n`` from
+        above."""
+        free = np.array([tau is None, True, servo, servo])
+        lower = np.array([0.0, 1e-3, 0.0, a2_min])[free]
+        upper = np.array([1.0, 100.0, 1.0, 1.0])[free]
+        scale = np.array([self.period_s, 1e-2, self.period_s, (10 * self.period_s) ** 2])[free]
+        full = np.zeros(4)
+        if tau is not None:
+            full[0] = tau
+
+        def residual(x: FloatArray) -> FloatArray:
+            full[free] = x
+            return (
+                np.fft.irfft(self.spectrum * _response(full, self.f_hz), 2 * self.n)[: self.n]
+                - self.y
+            )
+
+        best = None
+        for start in starts:
+            x0 = np.clip(np.asarray(start)[free], lower, np.nextafter(upper, 0))
+            x0 = np.maximum(x0, lower)
+            solution = least_squares(residual, x0, bounds=(lower, upper), x_scale=scale)
+            if best is None or solution.cost < best.cost:
+                best = solution
+        assert best is not None
+        params = np.zeros(4)
+        params[0] = tau if tau is not None else 0.0
+        params[free] = best.x
+        return _Solution(params, 2.0 * best.cost, self._covariance(best), best.fun)
+
+    def _covariance(self, solution: Any) -> FloatArray:
+        size = solution.x.size
+        sigma2 = 2.0 * solution.cost / max(self.n - 4, 1)
+        jtj = solution.jac.T @ solution.jac
+        if not np.isfinite(jtj).all() or np.linalg.cond(jtj) > 1e14:
+            return np.full((size, size), np.inf)
+        return np.asarray(sigma2 * np.linalg.inv(jtj), dtype=np.float64)
+
+
+def _starts(tau_eq: float) -> list[list[float]]:
+    """Starts sharing the equivalent delay between the delay and the servo's lag ``a_1``."""
+    starts = []
+    for share in (1.0, 0.75, 0.5, 0.25):
+        a1 = (1 - share) * tau_eq
+        starts.append([share * tau_eq, 1.0, a1, (a1 / 1.4) ** 2])
+    return starts
 
 
 def _windowed(x: FloatArray) -> tuple[NDArray[np.complex128], float]:
@@ -216,7 +258,12 @@ def _band(u: FloatArray, noise_std: float, period_s: float) -> tuple[float, floa
 
 
 def fit_run_axis(
-    axis: int, command: FloatArray, measured: FloatArray, period_s: float
+    axis: int,
+    command: FloatArray,
+    measured: FloatArray,
+    period_s: float,
+    *,
+    min_band_hz: float = MIN_BAND_HZ,
 ) -> RunAxisFit:
     """Identify one axis from its commanded positions ``command[k]`` (due at ``t_(k+1)``) and
     measured ``measured[k + 1]`` (module docstring); :class:`RecordError` when the record cannot
@@ -229,47 +276,102 @@ def fit_run_axis(
             f"{name}: the command does not move (peak-to-peak 0): nothing to identify the axis "
             "from; a run that moves it is needed"
         )
-    tau_eq = _equivalent_delay(u, y, period_s)
-    servo = _solve(u, y, period_s, True, tau_eq)
-    plain = _solve(u, y, period_s, False, tau_eq)
-    noise2 = servo.cost / max(u.size - 4, 1)
-    band = _band(u, math.sqrt(noise2), period_s)
+    problem = _Problem(u, y, period_s)
+    starts = _starts(_equivalent_delay(u, y, period_s))
+    solution = problem.fit(starts)
+    noise_std = math.sqrt(solution.cost / max(u.size - 4, 1))
+    band = _band(u, noise_std, period_s)
     if band[1] == 0.0:
         raise RecordError(
             f"{name}: the command (peak-to-peak {np.ptp(u):.3g}) does not stand out of the "
-            f"measurement noise ({math.sqrt(noise2):.3g}) at any frequency"
+            f"measurement noise ({noise_std:.3g}) at any frequency"
         )
-    f_n = float(servo.params[2])
-    no_servo = f_n > NO_SERVO_FACTOR * band[1] or (plain.cost - servo.cost) < NO_SERVO_F * noise2
-    chosen = plain if no_servo else servo
-    sd = np.sqrt(np.maximum(np.diag(chosen.covariance), 0.0))
-    names = ("delay_s", "gain", "natural_frequency_hz", "damping_ratio")
-    errors = {key: float(value) for key, value in zip(names, sd, strict=False)}
-    p = chosen.params
-    if no_servo:
-        model = AssumedAxis(delay_s=float(p[0]), gain=float(p[1]))
-    else:
-        model = AssumedAxis(float(p[0]), float(p[2]), float(p[3]), float(p[1]))
-    _check_information(name, model, errors, band, period_s)
-    return _axis_fit(name, model, u, y, chosen, errors, band, math.sqrt(noise2), period_s)
-
-
-def _check_information(
-    name: str,
-    model: AssumedAxis,
-    errors: Mapping[str, float],
-    band: tuple[float, float],
-    period_s: float,
-) -> None:
-    """Refuse a fit whose parameters the record does not pin down (module docstring)."""
-    where = f"its command has energy from {band[0]:.2g} to {band[1]:.3g} Hz"
-    limit_s = DELAY_SD_PERIODS * period_s
-    if errors["delay_s"] > limit_s:
+    if band[1] < min_band_hz:
         raise RecordError(
-            f"{name}: the record gives the delay only to +-{1e3 * errors['delay_s']:.2f} ms "
-            f"(one standard error; expected <= {1e3 * limit_s:.2f} ms): too little command "
-            f"energy to tell the delay from the servo's lag ({where})"
+            f"{name}: the command has energy only up to {band[1]:.3g} Hz (expected up to at "
+            f"least {min_band_hz:g} Hz): too little to tell the delay from the lag of a servo "
+            f"above {NO_SERVO_FACTOR * band[1]:.3g} Hz"
         )
+    a2_min = (1.0 / (2 * math.pi * NO_SERVO_FACTOR * band[1])) ** 2
+    tau, gain, a1, a2 = (float(v) for v in solution.params)
+    if a2 < a2_min or a1 <= 0.0:  # no servo the record can see: refit without one
+        solution = problem.fit(starts, servo=False)
+        model = AssumedAxis(delay_s=float(solution.params[0]), gain=float(solution.params[1]))
+    else:
+        f_n = 1.0 / (2 * math.pi * math.sqrt(a2))
+        model = AssumedAxis(tau, f_n, min(a1 * math.pi * f_n, 10.0), gain)
+    errors = _standard_errors(solution)
+    where = f"its command has energy from {band[0]:.2g} to {band[1]:.3g} Hz"
+    _check_delay(
+        name, problem, solution, starts=starts, a2_min=a2_min, noise_std=noise_std, where=where
+    )
+    _check_servo(name, model, errors, where)
+    return _axis_fit(
+        name,
+        model,
+        u=u,
+        y=y,
+        solution=solution,
+        errors=errors,
+        band=band,
+        noise_std=noise_std,
+        period_s=period_s,
+    )
+
+
+def _standard_errors(solution: _Solution) -> dict[str, float]:
+    """One standard error of each reported parameter: from the covariance, the servo's by the
+    delta method (``f_n ~ a_2^(-1/2)``, ``zeta ~ a_1 a_2^(-1/2)``)."""
+    cov = solution.covariance
+    errors = {"delay_s": math.sqrt(max(cov[0, 0], 0.0)), "gain": math.sqrt(max(cov[1, 1], 0.0))}
+    _, _, a1, a2 = solution.params
+    if cov.shape[0] == 4:
+        block = cov[2:, 2:]
+        grad_zeta = np.array([1.0 / a1, -0.5 / a2])
+        errors["natural_frequency_hz"] = (
+            0.5 * math.sqrt(max(block[1, 1], 0.0)) / a2 / (2 * math.pi * math.sqrt(a2))
+        )
+        zeta = a1 / (2 * math.sqrt(a2))
+        errors["damping_ratio"] = zeta * math.sqrt(max(float(grad_zeta @ block @ grad_zeta), 0.0))
+    return errors
+
+
+def _check_delay(
+    name: str,
+    problem: _Problem,
+    solution: _Solution,
+    *,
+    starts: list[list[float]],
+    a2_min: float,
+    noise_std: float,
+    where: str,
+) -> None:
+    """Refuse a record that does not pin the delay: the delay moved by ``3 DELAY_SD_PERIODS``
+    loop periods either way, the rest refitted (with a servo the record can see, or none), must
+    cost at least ``9 sigma^2`` more (a likelihood ratio: the delay's 3-sigma interval within
+    half a period). The standard error the linearisation gives is blind where a small servo lag
+    and the delay are the same to first order; this is not."""
+    step = 3 * DELAY_SD_PERIODS * problem.period_s
+    tau = float(solution.params[0])
+    for moved in (tau - step, tau + step):
+        if moved < 0:
+            continue
+        cost = min(
+            problem.fit(starts, tau=moved, servo=False).cost,
+            problem.fit(starts, tau=moved, a2_min=a2_min).cost,
+        )
+        rise = (cost - solution.cost) / noise_std**2
+        if rise < 9.0:
+            raise RecordError(
+                f"{name}: a delay of {1e3 * moved:.2f} ms instead of {1e3 * tau:.2f} ms explains "
+                f"the record as well (within {math.sqrt(max(rise, 0.0)):.1f} standard errors; "
+                f"expected the record to pin the delay to half a loop period): too little "
+                f"command energy to tell the delay from the servo's lag ({where})"
+            )
+
+
+def _check_servo(name: str, model: AssumedAxis, errors: Mapping[str, float], where: str) -> None:
+    """Refuse a servo whose natural frequency or damping the record does not pin down."""
     if model.natural_frequency_hz is None:
         return
     for key, value, label in (
@@ -277,7 +379,7 @@ def _check_information(
         ("damping_ratio", model.damping_ratio, "damping"),
     ):
         relative = errors[key] / value
-        if relative > SERVO_SD:
+        if not relative <= SERVO_SD:
             raise RecordError(
                 f"{name}: the record gives the servo's {label} only to +-{100 * relative:.1f} % "
                 f"(one standard error; expected <= {100 * SERVO_SD:.1f} %): too little command "
@@ -288,6 +390,7 @@ def _check_information(
 def _axis_fit(
     name: str,
     model: AssumedAxis,
+    *,
     u: FloatArray,
     y: FloatArray,
     solution: _Solution,
@@ -304,12 +407,11 @@ def _axis_fit(
     bins = np.nonzero((f_all >= band[0]) & (f_all <= band[1]))[0]
     if bins.size > 400:
         bins = np.unique(np.geomspace(bins[0], bins[-1], 400).round().astype(np.int64))
-    f_hz = f_all[bins]
-    measured = m[bins] / c[bins]
+    f_hz = np.asarray(f_all[bins], dtype=np.float64)
+    measured = np.asarray(m[bins] / c[bins], dtype=np.complex128)
     noise = noise_std * gain / np.abs(c[bins])
     fitted = model.frequency_response(f_hz)
-    residual = _simulate(solution.params, np.fft.rfft(u, 2 * n), np.fft.rfftfreq(2 * n, period_s),
-                         n, solution.servo) - y
+    residual = solution.residual
     fit_error = float(np.sqrt(np.mean(residual**2) / np.mean((y - y.mean()) ** 2)))
     snr = float(np.median(np.abs(measured) / np.maximum(noise, 1e-300)))
     return RunAxisFit(
@@ -322,13 +424,19 @@ def identify_run(
     limits: tuple[AxisLimits, AxisLimits],
     *,
     source: str = "hybrid-tunnel platform identify, from a run's record",
+    min_band_hz: float = MIN_BAND_HZ,
 ) -> tuple[AssumedPlatform, tuple[RunAxisFit, RunAxisFit]]:
     """The platform model identified from a run's record and the per-axis fits;
     :class:`RecordError` when the record is refused (module docstring)."""
     check_run_record(record, limits)
     fits = tuple(
-        fit_run_axis(axis, record.command[:, 0, axis], record.measured[1:, 0, axis],
-                     record.period_s)
+        fit_run_axis(
+            axis,
+            record.command[:, 0, axis],
+            record.measured[1:, 0, axis],
+            record.period_s,
+            min_band_hz=min_band_hz,
+        )
         for axis in range(2)
     )
     heave, pitch = fits
