@@ -167,3 +167,18 @@ def test_the_stages_have_one_name_for_the_period() -> None:
                     if isinstance(node.value, ast.Name) and node.value.id == "self":
                         offenders.append(f"{path.relative_to(REPO)}:{node.lineno} self.{node.attr}")
     assert offenders == []
+
+
+def test_every_module_imports() -> None:
+    """A module moved or renamed leaves no import behind (mypy skips missing modules)."""
+    import importlib
+
+    failed = []
+    for name in sorted(_modules()):
+        if name.startswith("ros_nodes"):
+            continue  # rclpy's bootstrap; the ROS tests import the nodes they start
+        try:
+            importlib.import_module(name)
+        except ImportError as error:
+            failed.append(f"{name}: {error}")
+    assert failed == []

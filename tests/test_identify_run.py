@@ -25,8 +25,9 @@ import pytest
 from ros_nodes.cli.main import main
 from sim_core.config.run_config import load_run_config
 from sim_core.errors import RecordError
-from sim_core.loop.platform import Platform, PlatformConfig
-from sim_core.loop.platform_model import AssumedAxis, load_assumed_platform
+from sim_core.loop.assumed_platform import AssumedAxis, load_assumed_platform
+from sim_core.loop.platform_config import PlatformConfig
+from sim_core.loop.simulated_platform import Platform
 from sim_core.studies.identify import Record
 from sim_core.studies.identify_run import identify_run, record_from_run
 from sim_core.studies.multisine import ExcitationConfig

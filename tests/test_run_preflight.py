@@ -84,8 +84,8 @@ def test_the_servo_delay_is_bounded_as_the_assumed_platform_bounds_it() -> None:
     it) bounds it at 1 s; the servo's own schema says the same."""
     import dataclasses
 
-    from sim_core.loop.platform_config import ServoAxisConfig
     from sim_core.loop.assumed_platform import AssumedAxis
+    from sim_core.loop.platform_config import ServoAxisConfig
 
     def upper(cls: type) -> object:
         return {f.name: f for f in dataclasses.fields(cls)}["delay_s"].metadata["le"]

@@ -5,7 +5,7 @@ The :class:`~sim_core.studies.identify.Record` is the run's: ``command[k]`` the 
 ``t_k`` (``/platform/setpoint``, due at ``t_(k+1)``), ``measured[k]`` the state measured at
 ``t_k`` (``/platform/measured``), from a bag (:func:`msgs_py.bag_arrays.platform_record`) or from
 an offline run (:func:`record_from_run`). Per axis, the model of
-:class:`~sim_core.loop.platform_model.AssumedAxis`::
+:class:`~sim_core.loop.assumed_platform.AssumedAxis`::
 
     G(f) = g omega_n^2 / (omega_n^2 - omega^2 + 2 j zeta omega_n omega) exp(-j omega tau)
 
@@ -46,8 +46,8 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from sim_core.errors import RecordError
-from sim_core.loop.platform import AxisLimits
-from sim_core.loop.platform_model import AssumedAxis, AssumedPlatform
+from sim_core.loop.assumed_platform import AssumedAxis, AssumedPlatform
+from sim_core.loop.platform_config import AxisLimits
 from sim_core.loop.tick import AXES
 from sim_core.studies.identify import NO_SERVO_FACTOR, AxisFit, Record
 
