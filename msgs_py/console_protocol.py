@@ -3,15 +3,25 @@
 Frames the server sends (one JSON object per WebSocket text message, ``type`` first):
 
 - ``hello``: ``{"type": "hello", "read_only": bool, "mode": str, "clock": str,
-  "limits": {"heave": [min, max], "pitch": [min, max]}, "reference": {...} | null}``; the
-  reference is the offline free-flight run of the run's config, decimated: ``t_s``, ``heave_m``,
-  ``pitch_rad``, ``moment_x_nm``, ``gust_m_s`` (equal-length lists).
-- ``samples``: ``{"type": "samples", "t_s": [...], "series": {name: [...]}}``, the decimated live
-  signals, names of :data:`SERIES` (SI units in the names; ``null`` where not yet received).
-- ``status``: ``{"type": "status", "state": str, "reason": str, "nodes": {node: {"level": int,
-  "message": str, "age_s": float}}, "values": {key: str}}``, the supervisor's state and each
-  node's last diagnostics (``values`` holds the loop timing and the compensator's and monitor's
-  estimates where the run publishes them).
+  "duration_s": float, "heartbeat_s": float, "limits": {"heave": [min, max], "pitch": [min,
+  max]}, "reference": {...} | null}``; the reference is the offline free-flight run of the run's
+  config over the run's duration, decimated: ``t_s``, ``heave_m``, ``pitch_rad``,
+  ``moment_x_nm``, ``gust_m_s`` (equal-length lists). ``duration_s`` is the run's (the chart's
+  time axis is 0 to it); a node or supervisor not heard for ``heartbeat_s`` is stale.
+- ``samples``: ``{"type": "samples", "t_s": [...], "stamp_s": [...], "series": {name: [...]}}``,
+  the decimated live signals, names of :data:`SERIES` (SI units in the names; ``null`` where not
+  yet received). ``t_s`` is run time (0 at the run's start, in both clocks); ``stamp_s`` the
+  balance sample's own stamp (sim time in lockstep, wall time in realtime). A sample is sent once,
+  when it arrived: no frame means no new data.
+- ``status``: ``{"type": "status", "state": str, "reason": str, "stamp_s": float | null,
+  "supervisor_age_s": float | null, "data_age_s": float | null, "stale": [str], "nodes": {node:
+  {"level": int, "message": str, "age_s": float, "stale": bool}}, "values": {key: str}}``, the
+  supervisor's state and each node's last diagnostics (``values`` holds the loop timing and the
+  compensator's and monitor's estimates where the run publishes them). ``stamp_s`` is the stamp
+  of the supervisor's report of its state (its clock: wall time in realtime);
+  ``supervisor_age_s`` how long ago the supervisor was last heard; ``data_age_s`` how long ago
+  the last sample arrived; ``stale`` names what is silent beyond the heartbeat (nodes,
+  ``"supervisor"``, ``"data"``).
 - ``reply``: ``{"type": "reply", "id": any, "command": str, "ok": bool, "message": str}``, the
   supervisor's answer to a command (or why it was refused before reaching it).
 - ``error``: ``{"type": "error", "message": str}``: a malformed message was refused.
@@ -61,6 +71,34 @@ SERIES: Final = (
 the ``balance`` frame of :mod:`msgs_py.topics`)."""
 
 
+MAX_NESTING: Final = 8
+"""Deepest nesting of arrays and objects accepted in a command (a command is one flat object)."""
+
+
+def _nesting(raw: str | bytes) -> int:
+    """Deepest nesting of ``[``/``{`` in ``raw`` outside strings (a bound before parsing: a 4 KiB
+    frame of brackets would exhaust the parser's recursion)."""
+    text = raw.decode("utf-8", "replace") if isinstance(raw, bytes) else raw
+    depth = deepest = 0
+    in_string = escaped = False
+    for char in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif char == "\\":
+                escaped = True
+            elif char == '"':
+                in_string = False
+        elif char == '"':
+            in_string = True
+        elif char in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in "]}":
+            depth -= 1
+    return deepest
+
+
 class ProtocolError(ValueError):
     """A message from the page that is not a valid command (the text says what was wrong)."""
 
@@ -84,10 +122,14 @@ def parse_command(raw: str | bytes, token: str | None) -> Command:
         raise ProtocolError(
             f"message of {len(raw)} bytes refused: expected at most {MAX_MESSAGE_BYTES}"
         )
+    if _nesting(raw) > MAX_NESTING:
+        raise ProtocolError(f"JSON nested deeper than {MAX_NESTING} levels refused")
     try:
         message = json.loads(raw)
     except (ValueError, UnicodeDecodeError) as exc:
         raise ProtocolError(f"not JSON: {exc}") from None
+    except RecursionError:  # a guard behind the nesting check: never a traceback
+        raise ProtocolError("JSON nested too deep to parse") from None
     if not isinstance(message, dict):
         raise ProtocolError(f"expected a JSON object, got {type(message).__name__}")
     if message.get("type") != "command":
@@ -106,17 +148,43 @@ def _finite(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
-def samples_frame(times_s: Sequence[float], rows: Sequence[Sequence[float]]) -> str:
-    """A ``samples`` frame: ``rows[i]`` holds the :data:`SERIES` values at ``times_s[i]``."""
+def samples_frame(
+    times_s: Sequence[float],
+    rows: Sequence[Sequence[float]],
+    stamps_s: Sequence[float] | None = None,
+) -> str:
+    """A ``samples`` frame: ``rows[i]`` holds the :data:`SERIES` values at run time
+    ``times_s[i]``, stamped ``stamps_s[i]`` (default: the run times)."""
     series = {name: [_finite(row[i]) for row in rows] for i, name in enumerate(SERIES)}
-    return json.dumps({"type": "samples", "t_s": list(times_s), "series": series})
+    stamps = list(stamps_s) if stamps_s is not None else list(times_s)
+    return json.dumps(
+        {"type": "samples", "t_s": list(times_s), "stamp_s": stamps, "series": series}
+    )
 
 
 def status_frame(
-    state: str, reason: str, nodes: Mapping[str, Mapping[str, Any]], values: Mapping[str, str]
+    state: str,
+    reason: str,
+    nodes: Mapping[str, Mapping[str, Any]],
+    values: Mapping[str, str],
+    *,
+    stamp_s: float | None = None,
+    supervisor_age_s: float | None = None,
+    data_age_s: float | None = None,
+    stale: Sequence[str] = (),
 ) -> str:
     return json.dumps(
-        {"type": "status", "state": state, "reason": reason, "nodes": nodes, "values": values}
+        {
+            "type": "status",
+            "state": state,
+            "reason": reason,
+            "stamp_s": stamp_s,
+            "supervisor_age_s": supervisor_age_s,
+            "data_age_s": data_age_s,
+            "stale": list(stale),
+            "nodes": nodes,
+            "values": values,
+        }
     )
 
 
@@ -137,6 +205,8 @@ def hello_frame(
     clock: str,
     limits: Mapping[str, Sequence[float]],
     reference: Mapping[str, Sequence[float]] | None,
+    duration_s: float | None = None,
+    heartbeat_s: float | None = None,
 ) -> str:
     return json.dumps(
         {
@@ -144,6 +214,8 @@ def hello_frame(
             "read_only": read_only,
             "mode": mode,
             "clock": clock,
+            "duration_s": duration_s,
+            "heartbeat_s": heartbeat_s,
             "limits": {axis: list(bounds) for axis, bounds in limits.items()},
             "reference": (
                 {name: [_finite(v) for v in values] for name, values in reference.items()}

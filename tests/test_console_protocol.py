@@ -243,9 +243,223 @@ def test_the_status_board_keeps_each_nodes_newest_report_and_the_supervisors_rea
         "type": "status",
         "state": "fault",
         "reason": "why",  # kept while the supervisor's later reports carry none
+        "stamp_s": None,
+        "supervisor_age_s": 0.75,
+        "data_age_s": None,
+        "stale": [],
         "nodes": {
-            "model": {"level": 2, "message": "bad", "age_s": 1.25},
-            "supervisor": {"level": 0, "message": "fault", "age_s": 0.75},
+            "model": {"level": 2, "message": "bad", "age_s": 1.25, "stale": False},
+            "supervisor": {"level": 0, "message": "fault", "age_s": 0.75, "stale": False},
         },
         "values": {"model.steps": "6", "supervisor.reason": "why"},
     }
+
+
+def test_a_silent_supervisor_node_or_data_stream_is_stale_beyond_the_heartbeat() -> None:
+    from msgs_py.console_status import StatusBoard
+    from msgs_py.convert import DiagnosticLevel, DiagnosticRecord
+
+    board = StatusBoard("supervisor", heartbeat_s=2.0)
+    ok = DiagnosticLevel.OK
+    board.seen(DiagnosticRecord(ok, "supervisor", "running", "", {"state": "running"}), 10.0)
+    board.seen(DiagnosticRecord(ok, "model", "ok", "", {}), 10.0)
+    board.sample(10.0)
+    assert board.stale(11.9, data_expected=True) == []
+    board.seen(DiagnosticRecord(ok, "model", "ok", "", {}), 11.9)  # the model goes on
+    # 2.5 s after the supervisor's last report: it and the data are stale, the model is not
+    assert board.stale(12.5, data_expected=True) == ["supervisor", "data"]
+    assert board.stale(12.5, data_expected=False) == ["supervisor"]  # no run: no data expected
+    frame = json.loads(board.frame("running", 12.5, data_expected=True))
+    assert frame["nodes"]["supervisor"]["stale"] and not frame["nodes"]["model"]["stale"]
+    assert frame["stale"] == ["supervisor", "data"]
+    assert board.stale(14.5, data_expected=False) == ["supervisor", "model"]
+
+
+def test_a_supervisor_never_heard_is_stale_once_other_nodes_are() -> None:
+    from msgs_py.console_status import StatusBoard
+    from msgs_py.convert import DiagnosticLevel, DiagnosticRecord
+
+    board = StatusBoard("supervisor", heartbeat_s=2.0)
+    assert board.stale(0.0, data_expected=False) == []  # nothing heard at all yet
+    board.seen(DiagnosticRecord(DiagnosticLevel.OK, "model", "ok", "", {}), 1.0)
+    assert board.stale(1.0, data_expected=False) == ["supervisor"]
+
+
+def test_the_supervisors_change_of_state_or_reason_is_reported_as_a_change() -> None:
+    from msgs_py.console_status import StatusBoard
+    from msgs_py.convert import DiagnosticLevel, DiagnosticRecord
+
+    board = StatusBoard("supervisor")
+    running = {"state": "running", "reason": ""}
+    assert board.seen(DiagnosticRecord(0, "supervisor", "r", "", running), 1.0, 100.0)
+    assert not board.seen(DiagnosticRecord(0, "supervisor", "r", "", running), 1.5, 100.5)
+    assert not board.seen(DiagnosticRecord(0, "model", "m", "", {"state": "x"}), 1.6)
+    fault = {"state": "fault", "reason": "guard trip"}
+    assert board.seen(
+        DiagnosticRecord(DiagnosticLevel.ERROR, "supervisor", "f", "", fault), 2.0, 101.0
+    )
+    assert (board.state, board.reason, board.stamp_s) == ("fault", "guard trip", 101.0)
+
+
+@pytest.mark.parametrize(
+    "raw",
+    [
+        "[" * 1500 + "]" * 1500,  # the reported frame: 3 kB, under the size limit
+        '{"type": "command", "command": "arm", "x": ' + "{" * 9 + "}" * 9 + "}",
+        b"[" * 2000 + b"]" * 2000,
+    ],
+)
+def test_deeply_nested_json_is_refused_without_parsing(raw):
+    with pytest.raises(protocol.ProtocolError, match="nested"):
+        protocol.parse_command(raw, None)
+
+
+def test_brackets_inside_strings_do_not_count_as_nesting():
+    raw = json.dumps({"type": "command", "command": "stop", "id": '[[[[[[[[[[[[{{{{{{{\\"['})
+    assert protocol.parse_command(raw, None).name == "stop"
+
+
+# --- DNS rebinding, nested frames, rate-limited warnings, the token's sources ---------------
+
+
+async def _get(url: str, host: str) -> int:
+    import aiohttp
+
+    async with aiohttp.ClientSession() as session, session.get(url, headers={"Host": host}) as r:
+        return r.status
+
+
+@pytest.mark.parametrize("path", ["/", "/api/runs", "/static/console.js", "/ws"])
+def test_a_request_for_a_foreign_host_is_refused_dns_rebinding(server: _Server, path: str):
+    assert asyncio.run(_get(server.url(path), f"evil.example:{server.port}")) == 421
+    assert asyncio.run(_get(server.url(path), "evil.example")) == 421
+
+
+def test_a_rebound_page_cannot_open_a_writable_socket(server: _Server):
+    """The reported attack: Host and Origin both the attacker's name, resolved to 127.0.0.1."""
+    import aiohttp
+
+    async def attack() -> int:
+        evil = f"evil.example:{server.port}"
+        headers = {"Host": evil, "Origin": f"http://{evil}"}
+        async with aiohttp.ClientSession() as session:
+            try:
+                async with session.ws_connect(server.url(f"/ws?token={TOKEN}"), headers=headers):
+                    return 101
+            except aiohttp.WSServerHandshakeError as error:
+                return error.status
+
+    assert asyncio.run(attack()) == 421
+    assert server.commands == []
+
+
+@pytest.mark.parametrize("host", ["localhost", "127.0.0.1", "LOCALHOST"])
+def test_loopback_names_are_served(server: _Server, host: str):
+    assert asyncio.run(_get(server.url("/"), f"{host}:{server.port}")) == 200
+
+
+def test_names_given_by_option_and_the_bind_address_are_allowed():
+    from ros_nodes.console.server import allowed_hosts, host_name
+
+    hosts = allowed_hosts("192.0.2.7", ["rig.lab.example", " "])
+    assert {"rig.lab.example", "192.0.2.7", "localhost", "127.0.0.1", "::1"} == set(hosts)
+    assert "0.0.0.0" not in allowed_hosts("0.0.0.0")  # a wildcard is no name
+    assert host_name("[::1]:8080") == "::1"
+    assert host_name("Rig.Lab.Example:80") == "rig.lab.example"
+    assert host_name("::1") == "::1"
+
+
+def test_a_deeply_nested_frame_is_answered_with_an_error_and_the_socket_stays(server: _Server):
+    received = asyncio.run(
+        _exchange(server.url("/ws"), ["[" * 1500 + "]" * 1500, '{"type": "hello"}'])
+    )
+    first, second = (json.loads(answer.data) for answer in received[1:])
+    assert first["type"] == "error" and "nested" in first["message"]
+    assert second["type"] == "error"  # the socket still answers after it
+
+
+def test_refusals_are_logged_at_a_bounded_rate(server: _Server, caplog):
+    caplog.set_level("WARNING", logger="hybrid_tunnel.console")
+    flood = ["{bad"] * 200
+    received = asyncio.run(_exchange(server.url("/ws"), flood))
+    assert len(received) == 201  # every one answered
+    warnings = [r for r in caplog.records if r.name == "hybrid_tunnel.console"]
+    from ros_nodes.console.server import WARNINGS_PER_WINDOW
+
+    assert 0 < len(warnings) <= WARNINGS_PER_WINDOW + 1
+    assert server.server.refused_messages == 200
+
+
+def test_the_rate_limited_log_says_how_many_it_left_out(monkeypatch, caplog):
+    import logging
+
+    from ros_nodes.console import server as module
+
+    clock = [100.0]
+    monkeypatch.setattr(module.time, "monotonic", lambda: clock[0])
+    logger = logging.getLogger("test.rate")
+    caplog.set_level("WARNING", logger="test.rate")
+    limited = module.RateLimitedLog(logger, limit=3, window_s=10.0)
+    for i in range(10):
+        limited.warning("refused %d", i)
+    assert [r.getMessage() for r in caplog.records] == ["refused 0", "refused 1", "refused 2"]
+    clock[0] += 10.0
+    limited.warning("refused %d", 10)
+    assert [r.getMessage() for r in caplog.records][3:] == [
+        "console: 7 more refusals not logged in the last 10 s",
+        "refused 10",
+    ]
+
+
+def test_the_token_comes_from_a_file_or_the_environment_never_elsewhere(tmp_path: Path):
+    from ros_nodes.console.server import TOKEN_ENV, TOKEN_FILE_ENV, read_token
+
+    file = tmp_path / "token"
+    file.write_text(TOKEN + "\n")
+    assert read_token({}, file) == TOKEN
+    assert read_token({TOKEN_FILE_ENV: str(file), TOKEN_ENV: "other"}) == TOKEN
+    assert read_token({TOKEN_ENV: " " + TOKEN + " "}) == TOKEN
+    assert read_token({}) == ""
+    (tmp_path / "empty").write_text("")
+    with pytest.raises(ConfigError, match="empty"):
+        read_token({}, tmp_path / "empty")
+    with pytest.raises(ConfigError, match="missing"):
+        read_token({}, tmp_path / "missing")
+
+
+def test_a_remote_bind_accepts_the_environments_token(monkeypatch):
+    from ros_nodes.console.server import TOKEN_ENV, check_bind
+
+    monkeypatch.delenv(TOKEN_ENV, raising=False)
+    with pytest.raises(ConfigError, match=TOKEN_ENV):
+        check_bind("0.0.0.0", None, True)
+    monkeypatch.setenv(TOKEN_ENV, TOKEN)
+    check_bind("0.0.0.0", None, True)
+
+
+def test_the_console_params_file_never_holds_the_token(tmp_path: Path):
+    from ros_nodes.console.launch import ConsoleOptions, console_env, params_file
+    from ros_nodes.console.server import TOKEN_ENV
+
+    options = ConsoleOptions(host="0.0.0.0", token=TOKEN, allow_remote=True)
+    path = params_file(options, 8080, tmp_path, {"mode": "feedback"}, tmp_path / "p.yaml")
+    assert TOKEN not in path.read_text()
+    assert console_env(options, {"PATH": "/bin"}) == {"PATH": "/bin", TOKEN_ENV: TOKEN}
+
+
+def test_stopping_the_server_with_a_page_open_closes_it_going_away(tmp_path: Path):
+    import aiohttp
+
+    served = _Server(None, tmp_path)
+
+    async def watch() -> int | None:
+        async with (
+            aiohttp.ClientSession() as session,
+            session.ws_connect(served.url("/ws")) as ws,
+        ):
+            await ws.receive(timeout=10)  # hello
+            await asyncio.get_running_loop().run_in_executor(None, served.server.stop)
+            message = await ws.receive(timeout=10)
+            return message.data if message.type == aiohttp.WSMsgType.CLOSE else None
+
+    assert asyncio.run(watch()) == 1001

@@ -5,6 +5,9 @@ its death is logged but ends nothing. With a console the launcher does not arm a
 itself: it waits for the operator to do it from the page (or from the command line, through the
 same services), and after the run keeps the console serving the summary and plots until Ctrl-C
 (or ``linger_s``).
+
+The token reaches the console process in its environment (``HYBRID_TUNNEL_CONSOLE_TOKEN``),
+never in its parameters file (which ends in the run directory's ``logs/``) nor on a command line.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ class ConsoleOptions:
     port: int = 8080
     """TCP port; 0 picks a free one (the launcher chooses it before the start, to print it)."""
     token: str = ""
+    """Never written to a file nor a command line: the console gets it in its environment."""
     allow_remote: bool = False
     linger_s: float | None = None
     """After the run: how long the console keeps serving (None: until Ctrl-C; 0: it closes)."""
@@ -66,20 +70,40 @@ def accepts(host: str, port: int) -> bool:
 
 
 def params_file(
-    options: ConsoleOptions, port: int, runs_dir: Path, base: dict[str, object], path: Path
+    options: ConsoleOptions,
+    port: int,
+    runs_dir: Path,
+    base: dict[str, object],
+    path: Path,
+    *,
+    duration_s: float | None = None,
 ) -> Path:
-    """Write the console's parameters (``base``: the run's common ones) to ``path``."""
+    """Write the console's parameters (``base``: the run's common ones) to ``path``: never the
+    token (:func:`console_env` carries it)."""
     values = {
         **base,
         "host": options.host,
         "port": port,
-        "token": options.token,
         "allow_remote": options.allow_remote,
         "runs_dir": str(runs_dir.resolve()),
         "foxglove_port": options.foxglove_port,
     }
+    if duration_s is not None:  # the page's time axis and reference follow --duration
+        values["loop.duration_s"] = float(duration_s)
     path.write_text(yaml.safe_dump({NODE_NAME: {"ros__parameters": values}}, sort_keys=False))
     return path
+
+
+def console_env(options: ConsoleOptions, env: dict[str, str]) -> dict[str, str]:
+    """The console process's environment: ``env`` with the token of ``options`` (else the one
+    the launcher's own environment holds, read by the console itself)."""
+    from ros_nodes.console.server import TOKEN_ENV, TOKEN_FILE_ENV
+
+    own = dict(env)
+    if options.token:
+        own.pop(TOKEN_FILE_ENV, None)
+        own[TOKEN_ENV] = options.token
+    return own
 
 
 CONSOLE_START_TIMEOUT_S = 30.0
@@ -94,13 +118,22 @@ def start_console(run: Launch, params_path: Path, env: dict[str, str]) -> None:
 
     console = run.options.console
     assert console is not None and run.client is not None
+    from ros_nodes.console.foxglove_live import HOST as FOXGLOVE_HOST
+
     port = console.port or free_port(console.host)
     if console.foxglove_port == 0:
-        console = dataclasses.replace(console, foxglove_port=free_port(console.host))
+        console = dataclasses.replace(console, foxglove_port=free_port(FOXGLOVE_HOST))
     common = yaml.safe_load(params_path.read_text())["/**"]["ros__parameters"]
     common = {**common, "mode": run.options.mode}
-    own = params_file(console, port, run.bag.parent, common, run.work_dir / "console_params.yaml")
-    process = run.console = start_node(names.CONSOLE, own, env, run.work_dir)
+    own = params_file(
+        console,
+        port,
+        run.bag.parent,
+        common,
+        run.work_dir / "console_params.yaml",
+        duration_s=run.duration_s,
+    )
+    process = run.console = start_node(names.CONSOLE, own, console_env(console, env), run.work_dir)
     run.console_url = console.url(port)
     try:  # a console that dies or does not answer is only reported: the run goes on
         run.client.spin_until(
@@ -116,7 +149,7 @@ def start_console(run: Launch, params_path: Path, env: dict[str, str]) -> None:
             f"last log lines:\n{tail(process.log_path)}"
         )
     if console.foxglove_port >= 0:
-        run.say(f"foxglove live: ws://{console.host}:{console.foxglove_port}")
+        run.say(f"foxglove live: ws://{FOXGLOVE_HOST}:{console.foxglove_port} (loopback only)")
     note = " (arm and start the run there)" if console.operator else ""
     run.say(f"console: {run.console_url}{note}")
 

@@ -1,15 +1,22 @@
 """Console node: the run's topics decimated for a screen, the page's commands to the supervisor.
 
 Keeps the newest value of the target, the setpoint, the measured state, the wrench, the
-supervisor's state and ``/diagnostics`` (:class:`msgs_py.console_status.StatusBoard`) and sends
-``samples`` and ``status`` frames to every page on a steady timer; commands from a page go only
-through the supervisor's services (:class:`ros_nodes.console.commands.CommandRelay`). The console
-holds no state of the run and is never required by it. The rules: docs/design.md, "Console".
+supervisor's state and ``/diagnostics`` (:class:`msgs_py.console_status.StatusBoard`). A
+``samples`` frame goes to every page when a new balance sample arrives, at most
+``update_rate_hz`` times a second (no new sample, no frame), stamped with run time: 0 at the
+first balance sample of the run (in lockstep the sim time, which starts at 0). A ``status``
+frame goes out at once on every change of the supervisor's state or reason, and else on a steady
+timer (with the age of everything heard, so a silent node or supervisor shows as stale).
+Commands from a page go only through the supervisor's services
+(:class:`ros_nodes.console.commands.CommandRelay`). The console holds no state of the run and is
+never required by it. The token comes from the environment (:func:`server.read_token`), never a
+ROS parameter. The rules: docs/design.md, "Console".
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -24,14 +31,21 @@ from msgs_py.console_status import StatusBoard
 from ros_nodes import base, names, wire_io
 from ros_nodes.console.commands import CommandRelay
 from ros_nodes.console.foxglove_live import FoxgloveLive
-from ros_nodes.console.server import ConsoleServer, check_bind
+from ros_nodes.console.server import HOSTS_ENV, ConsoleServer, check_bind, read_token
 from ros_nodes.tunables import Tunables
 from sim_core.config.node_options import ConsoleOptions
 from sim_core.studies import simulation
 
 NAME = "console"
-STATUS_EVERY = 4
-"""A status frame every this many sample frames."""
+STATUS_PERIOD_S = 0.2
+"""A status frame at least this often (the page's heartbeat of the console)."""
+HEARTBEAT_S = 4 * base.DIAGNOSTICS_PERIOD_S
+"""A node (the supervisor too) not heard for longer is stale (its diagnostics come every
+``DIAGNOSTICS_PERIOD_S``)."""
+_DATA_STATES = (names.RUNNING,)
+"""States in which balance samples are expected (else their silence is no alarm)."""
+_NOT_PARAMETERS = ("token",)
+"""Options never declared as ROS parameters (``ros2 param get`` would show the token)."""
 _SERVING = "fixed at start-up: the page is served from it; restart the console to change it"
 
 
@@ -42,12 +56,16 @@ class Console(Node):
         super().__init__(node_name, **kwargs)
         self.tunables = Tunables(self)
         self.clock_mode = base.declare_node_options(self.tunables).clock_mode
-        options = self.tunables.declare("", ConsoleOptions(), read_only=_SERVING)
+        options = self.tunables.declare(
+            "", ConsoleOptions(), read_only=_SERVING, exclude=_NOT_PARAMETERS
+        )
         self.mode = options.mode
-        host, port, token = options.host, options.port, options.token
+        host, port, token = options.host, options.port, read_token()
         runs_dir, rate_hz = options.runs_dir, options.update_rate_hz
         check_bind(host, token or None, options.allow_remote)
-        config = base.declare_run_config(self.tunables, ())
+        hosts = os.environ.get(HOSTS_ENV, "").split(",")
+        config = base.declare_run_config(self.tunables, ("loop",))
+        self.duration_s = float(config.loop.duration_s)
         limits = config.platform.limits()
         self._limits = {
             axis: (lim.stroke_min, lim.stroke_max)
@@ -60,16 +78,22 @@ class Console(Node):
         self._motion = np.zeros((3, 2))
         self._wrench = np.zeros(6)
         self._stamp_s = math.nan
+        self._t0_s: float | None = 0.0 if self.clock_mode == "lockstep" else None
+        """The stamp of the run's start (lockstep: sim time 0; realtime: the first balance
+        sample while running)."""
+        self._send_period_s = 1.0 / rate_hz
+        self._last_send_s = -math.inf
         self._state = names.IDLE
-        # Every transition reaches the page, even two between frames (arm then start at once).
-        self._transitions: list[str] = []
-        self._board = StatusBoard(names.SUPERVISOR)
-        self._subscribe()
-        self._commands = CommandRelay(self)
+        self._sent_status = ("", "")
+        self._last_status_s = -math.inf
+        self._board = StatusBoard(names.SUPERVISOR, HEARTBEAT_S)
         self.foxglove: FoxgloveLive | None = None
         if options.foxglove_port >= 0:
-            self.foxglove = FoxgloveLive(host, options.foxglove_port)
-            self.get_logger().info(f"foxglove live on ws://{host}:{self.foxglove.port}")
+            self.foxglove = FoxgloveLive(options.foxglove_port)
+            self.get_logger().info(
+                f"foxglove live on ws://{self.foxglove.host}:{self.foxglove.port}"
+            )
+        self._commands = CommandRelay(self)
         self.server = ConsoleServer(
             host=host,
             port=port,
@@ -77,11 +101,13 @@ class Console(Node):
             runs_dir=Path(runs_dir),
             hello=self._hello,
             on_command=self._commands.put,
+            hosts=hosts,
         )
         self.port = self.server.start()
+        self._subscribe()
         self.get_logger().info(f"console on http://{host}:{self.port}/")
-        self._frames = 0
-        self.create_timer(1.0 / rate_hz, self._tick, clock=base.steady_clock())
+        self.create_timer(STATUS_PERIOD_S, self._tick, clock=base.steady_clock())
+        self.create_timer(0.02, self._commands.run, clock=base.steady_clock())
         self.diagnostics = base.Diagnostics(self, NAME)
         self.diagnostics.update(convert.DiagnosticLevel.OK, "serving", {"port": str(self.port)})
 
@@ -128,15 +154,41 @@ class Console(Node):
         self._latest[6] = self._wrench[3]  # Mx
         self._latest[7] = self._wrench[2]  # Fz
         self._latest[8] = self._wrench[4]  # My
+        now = time.monotonic()
+        self._board.sample(now)
+        if self._t0_s is None and self._state == names.RUNNING:
+            self._t0_s = self._stamp_s
+        if self._t0_s is not None and now - self._last_send_s >= self._send_period_s:
+            self._last_send_s = now
+            self._send_sample()
+
+    def _send_sample(self) -> None:
+        """The newest values as one sample, at once (no timer between the balance and the page)."""
+        assert self._t0_s is not None
+        t_s = self._stamp_s - self._t0_s
+        row = [float(v) for v in self._latest]
+        self.server.broadcast(protocol.samples_frame([t_s], [row], [self._stamp_s]))
+        if self.foxglove is not None:
+            values = {
+                name: (v if math.isfinite(v) else None)
+                for name, v in zip(protocol.SERIES, row, strict=True)
+            }
+            self.foxglove.log_sample(t_s, self._stamp_s, values)
 
     def _on_state(self, msg: String) -> None:
+        if self._state in names.ENDED and msg.data not in names.ENDED:
+            self._t0_s = 0.0 if self.clock_mode == "lockstep" else None  # a new run
         self._state = msg.data
-        self._transitions.append(msg.data)
+        self._broadcast_status(msg.data)  # at once: every transition reaches the page
 
     def _on_diagnostics(self, msg: Any) -> None:
         now = time.monotonic()
+        stamp_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        changed = False
         for status in msg.status:
-            self._board.seen(convert.diagnostic_from_msg(status), now)
+            changed |= self._board.seen(convert.diagnostic_from_msg(status), now, stamp_s)
+        if changed:  # the supervisor's reason (or state) changed: the page hears it now
+            self._broadcast_status(self._state)
 
     # --- outputs -----------------------------------------------------------------------------
 
@@ -147,37 +199,29 @@ class Console(Node):
             clock=self.clock_mode,
             limits=self._limits,
             reference=self._reference,
+            duration_s=self.duration_s,
+            heartbeat_s=HEARTBEAT_S,
         )
 
     def _tick(self) -> None:
-        self._commands.run()
-        if math.isfinite(self._stamp_s):
-            row = [float(v) for v in self._latest]
-            self.server.broadcast(protocol.samples_frame([self._stamp_s], [row]))
-            if self.foxglove is not None:
-                values = {
-                    name: (v if math.isfinite(v) else None)
-                    for name, v in zip(protocol.SERIES, row, strict=True)
-                }
-                self.foxglove.log_sample(self._stamp_s, values)
-        self._frames += 1
-        transitions, self._transitions = self._transitions, []
-        for state in transitions[:-1]:
-            self._broadcast_status(state)
-        if transitions or self._frames % STATUS_EVERY == 0:
+        if time.monotonic() - self._last_status_s >= STATUS_PERIOD_S * 0.9:
             self._broadcast_status(self._state)
-            self.diagnostics.set_values(
-                {
-                    "state": self._state,  # relayed to the pages (the launcher waits for it)
-                    "port": str(self.port),
-                    "dropped_frames": str(self.server.dropped_frames),
-                    "refused_messages": str(self.server.refused_messages),
-                }
-            )
 
     def _broadcast_status(self, state: str) -> None:
-        self.server.broadcast(self._board.frame(state, time.monotonic()), status=True)
-        if self.foxglove is not None:
+        now = time.monotonic()
+        self._last_status_s = now
+        frame = self._board.frame(state, now, data_expected=state in _DATA_STATES)
+        self.server.broadcast(frame, status=True)
+        self.diagnostics.set_values(
+            {
+                "state": state,  # relayed to the pages (the launcher waits for it)
+                "port": str(self.port),
+                "dropped_frames": str(self.server.dropped_frames),
+                "refused_messages": str(self.server.refused_messages),
+            }
+        )
+        if self.foxglove is not None and (state, self._board.reason) != self._sent_status:
+            self._sent_status = (state, self._board.reason)
             stamp = self._stamp_s if math.isfinite(self._stamp_s) else 0.0
             self.foxglove.log_state(stamp, state, self._board.reason)
 
