@@ -14,11 +14,13 @@ Frames the server sends (one JSON object per WebSocket text message, ``type`` fi
   balance sample's own stamp (sim time in lockstep, wall time in realtime). A sample is sent once,
   when it arrived: no frame means no new data.
 - ``status``: ``{"type": "status", "state": str, "reason": str, "stamp_s": float | null,
+  "reported_state": str,
   "supervisor_age_s": float | null, "data_age_s": float | null, "stale": [str], "nodes": {node:
   {"level": int, "message": str, "age_s": float, "stale": bool}}, "values": {key: str}}``, the
   supervisor's state and each node's last diagnostics (``values`` holds the loop timing and the
   compensator's and monitor's estimates where the run publishes them). ``stamp_s`` is the stamp
-  of the supervisor's report of its state (its clock: wall time in realtime);
+  of the supervisor's newest report (its clock: wall time in realtime), which told
+  ``reported_state``;
   ``supervisor_age_s`` how long ago the supervisor was last heard; ``data_age_s`` how long ago
   the last sample arrived; ``stale`` names what is silent beyond the heartbeat (nodes,
   ``"supervisor"``, ``"data"``).
@@ -169,6 +171,7 @@ def status_frame(
     values: Mapping[str, str],
     *,
     stamp_s: float | None = None,
+    reported_state: str = "",
     supervisor_age_s: float | None = None,
     data_age_s: float | None = None,
     stale: Sequence[str] = (),
@@ -179,6 +182,7 @@ def status_frame(
             "state": state,
             "reason": reason,
             "stamp_s": stamp_s,
+            "reported_state": reported_state,
             "supervisor_age_s": supervisor_age_s,
             "data_age_s": data_age_s,
             "stale": list(stale),

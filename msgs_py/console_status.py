@@ -88,6 +88,7 @@ class StatusBoard:
             nodes,
             self.values,
             stamp_s=self.stamp_s,
+            reported_state=self.state,
             supervisor_age_s=None if supervisor is None else round(now_s - supervisor["seen"], 3),
             data_age_s=None if self.data_seen_s is None else round(now_s - self.data_seen_s, 3),
             stale=self.stale(now_s, data_expected=data_expected),

@@ -244,6 +244,7 @@ def test_the_status_board_keeps_each_nodes_newest_report_and_the_supervisors_rea
         "state": "fault",
         "reason": "why",  # kept while the supervisor's later reports carry none
         "stamp_s": None,
+        "reported_state": "",
         "supervisor_age_s": 0.75,
         "data_age_s": None,
         "stale": [],
