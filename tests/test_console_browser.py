@@ -1,11 +1,16 @@
-"""The operator console in a real headless Chromium during lockstep runs.
+"""The operator console in a real headless Chromium during lockstep and realtime runs.
 
 The launcher runs with ``--console``: it waits for the operator, who arms and starts the run from
 the page (both confirmed), watches the live curves fill, and in the second test presses E-STOP;
 the bag tells whether the platform braked within the setpoint publisher's stopping time. Bad
-WebSocket input during the run is refused and changes nothing. Chromium is Debian's package: in
-CI (root, ``CI`` set) the fixture installs it when it is missing; elsewhere a missing browser is
-a skip that says how to install it.
+WebSocket input during the run is refused and changes nothing. In realtime (wall-clock stamps)
+the curves are counted on the run's own time axis (0 to ``--duration``); a run faulted on purpose
+(a fault injection in its config), one whose model node is killed and one e-stopped from the page
+each show their end state with the supervisor's reason (the one ``summary.json`` records); a
+supervisor stopped with SIGSTOP turns the page stale. The delay from the supervisor's stamp to
+the page is printed, not asserted (speed: benchmarks/bench_console.py). Chromium is Debian's
+package: in CI (root, ``CI`` set) the fixture installs it when it is missing; elsewhere a missing
+browser is a skip that says how to install it.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import os
 import queue
 import re
 import shutil
+import signal
 import subprocess
 import threading
 import time
@@ -23,9 +29,11 @@ from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 
 from msgs_py import convert, topics
 from msgs_py.bag import is_finished, read_bag
+from ros_nodes import names
 from tests.ros_harness import latest_run, start_cli
 
 pytestmark = pytest.mark.ros
@@ -33,12 +41,25 @@ pytestmark = pytest.mark.ros
 STOPPING_TIME_S = 0.15
 """The setpoint publisher's default stopping time (docs/safety.md): the e-stop's bound."""
 SCREENSHOT_ENV = "HYBRID_TUNNEL_CONSOLE_SCREENSHOT"
-"""If set, the path where the clean run's screenshot is written (docs/console.png)."""
+"""If set, the path where the clean realtime run's screenshot is written (docs/console.png)."""
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+REPO = Path(__file__).resolve().parent.parent
+CURVES = ("target_heave_m", "setpoint_heave_m", "measured_heave_m", "moment_x_nm")
 
 
 @pytest.fixture(scope="module")
 def chromium() -> str:
-    path = shutil.which("chromium")
+    path = shutil.which("chromium") or (
+        "/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None
+    )
     if path is None and os.environ.get("CI") and os.geteuid() == 0:
         subprocess.run(
             "apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium",
@@ -57,18 +78,27 @@ def chromium() -> str:
 class ConsoleRun:
     """A ``run --console`` launcher process, its printed lines and its console's address."""
 
-    def __init__(self, tmp_path: Path, duration_s: float) -> None:
+    def __init__(
+        self,
+        tmp_path: Path,
+        duration_s: float,
+        clock: str = "lockstep",
+        config: Path | None = None,
+    ) -> None:
         self.out = tmp_path / "runs"
+        self.duration_s = duration_s
+        extra = ["--config", str(config)] if config is not None else []
         self.process = start_cli(
             [
                 "run",
                 "feedback",
                 "--clock",
-                "lockstep",
+                clock,
                 "--duration",
                 str(duration_s),
                 "--out",
                 str(self.out),
+                *extra,
                 "--console",
                 "--console-port",
                 "0",
@@ -108,10 +138,30 @@ class ConsoleRun:
             if self.process.poll() is None:
                 self.process.kill()
 
+    def node_pid(self, node: str) -> int:
+        """The pid of the launcher's child running ``node`` (from /proc: its module)."""
+        module = names.MODULES[node]
+        for entry in Path("/proc").iterdir():
+            if not entry.name.isdigit():
+                continue
+            try:
+                stat = (entry / "stat").read_text()
+                cmdline = (entry / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            parent = int(stat.rsplit(")", 1)[1].split()[1])
+            if parent == self.process.pid and module.encode() in cmdline:
+                return int(entry.name)
+        raise AssertionError(f"no child process of the launcher runs {module}")
+
     @property
     def bag(self) -> Path:
         """The run's directory (``--out`` holds one per run, ``latest`` the newest)."""
         return latest_run(self.out)
+
+
+def _launch(playwright: Any, chromium: str) -> Any:
+    return playwright.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
 
 
 def _open_page(browser: Any, url: str) -> Any:
@@ -151,22 +201,30 @@ def _states_seen(page: Any) -> list[str]:
 
 
 def _wait_ended(page: Any, run: ConsoleRun, timeout_s: float) -> None:
-    """Wait until the page has seen the run end; else fail with what the page and the launcher
+    _wait_page(
+        page,
+        run,
+        "['done', 'fault', 'estopped'].some(s => window.consoleStats.states.includes(s))",
+        timeout_s,
+        "the end of the run",
+    )
+
+
+def _wait_page(page: Any, run: ConsoleRun, condition: str, timeout_s: float, what: str) -> None:
+    """Wait until ``condition`` holds on the page; else fail with what the page and the launcher
     saw (a bare Playwright timeout says neither)."""
     from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
     try:
-        page.wait_for_function(
-            "['done', 'fault', 'estopped'].some(s => window.consoleStats.states.includes(s))",
-            timeout=timeout_s * 1000.0,
-        )
+        page.wait_for_function(condition, timeout=timeout_s * 1000.0)
     except PlaywrightTimeout:
         stats = page.evaluate(
             "({states: window.consoleStats.states, samples: window.consoleStats.samples,"
-            " frames: window.consoleStats.frames, errors: window.consoleStats.errors})"
+            " frames: window.consoleStats.frames, errors: window.consoleStats.errors,"
+            " ends: window.consoleStats.ends, stale: window.consoleStats.stale.slice(-3)})"
         )
         raise AssertionError(
-            f"the page saw no end of the run in {timeout_s:.0f} s: {stats}\n"
+            f"the page saw no {what} in {timeout_s:.0f} s: {stats}\n"
             f"launcher output:\n{''.join(run.output)}"
         ) from None
 
@@ -177,7 +235,7 @@ def test_a_run_armed_and_started_from_the_page_ends_done_with_live_curves(chromi
 
     run = ConsoleRun(tmp_path, duration_s=2.0)
     with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
+        browser = _launch(playwright, chromium)
         try:
             page = _open_page(browser, run.url)
             assert page.locator("#estop").is_visible() and page.locator("#estop").is_enabled()
@@ -215,7 +273,7 @@ def test_e_stop_from_the_page_brakes_within_the_stopping_time(chromium, tmp_path
 
     run = ConsoleRun(tmp_path, duration_s=30.0)
     with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
+        browser = _launch(playwright, chromium)
         try:
             page = _open_page(browser, run.url)
             assert _press(page, "arm")["ok"]
@@ -249,3 +307,239 @@ def test_e_stop_from_the_page_brakes_within_the_stopping_time(chromium, tmp_path
     moving = setpoints[np.any(setpoints[:, 1:3] != 0.0, axis=1)]
     stop_s = (moving[:, 0].max() - brake_ns) * 1e-9
     assert stop_s <= STOPPING_TIME_S, f"still moving {stop_s:.4f} s after the e-stop"
+
+
+# --- realtime ------------------------------------------------------------------------------
+
+_POINTS_ON_AXIS = """(name) => {
+  const chart = {target_heave_m: [charts.heave, 1], setpoint_heave_m: [charts.heave, 2],
+    measured_heave_m: [charts.heave, 3], moment_x_nm: [charts.loads, 1]}[name];
+  const [plot, k] = chart;
+  const xs = plot.data[0], ys = plot.data[k];
+  let n = 0;
+  for (let i = 0; i < xs.length; i++) {
+    if (ys[i] !== null && ys[i] !== undefined && xs[i] >= 0 && xs[i] <= durationS) n++;
+  }
+  return n;
+}"""
+
+
+def _end_on_page(page: Any, state: str) -> dict[str, Any]:
+    """The page's first report of ``state`` with its reason and the supervisor's stamp."""
+    ends = page.evaluate("window.consoleStats.ends")
+    found = [end for end in ends if end["state"] == state]
+    assert found, f"the page showed no {state} with a reason: {ends}"
+    end = found[0]
+    print(
+        f"{state} on the page {1000 * (end['page_s'] - end['stamp_s']):.0f} ms after the "
+        f"supervisor's stamp: {end['reason']}"
+    )
+    return end
+
+
+def _summary(run: ConsoleRun) -> dict[str, Any]:
+    return json.loads((run.bag / "summary.json").read_text())
+
+
+@pytest.mark.timeout(400)
+def test_a_realtime_run_draws_live_curves_on_its_own_time_axis(chromium, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    duration_s = 3.0
+    run = ConsoleRun(tmp_path, duration_s=duration_s, clock="realtime")
+    with sync_playwright() as playwright:
+        browser = _launch(playwright, chromium)
+        try:
+            page = _open_page(browser, run.url)
+            assert page.evaluate("durationS") == duration_s  # the axis follows --duration
+            assert page.locator("#start").is_disabled()  # not armed yet
+            assert _press(page, "arm")["ok"]
+            assert _press(page, "start")["ok"]
+            _wait_ended(page, run, 240.0)
+            page.wait_for_timeout(300)  # the last animation frame
+            if os.environ.get(SCREENSHOT_ENV):
+                page.screenshot(path=os.environ[SCREENSHOT_ENV])
+            points = {name: page.evaluate(_POINTS_ON_AXIS, name) for name in CURVES}
+            stamps = page.evaluate("[live.t[0], live.t[live.t.length - 1]]")
+            reference_end = page.evaluate("reference.t_s[reference.t_s.length - 1]")
+            x_range = page.evaluate("[charts.heave.scales.x.min, charts.heave.scales.x.max]")
+            readout = page.locator("#ro-heave").inner_text()
+            states = _states_seen(page)
+        finally:
+            browser.close()
+    assert run.finish() == 0, "".join(run.output)
+    assert states[-1] == "done", states
+    # 20 Hz for 3 s: 60 samples; a loaded machine may thin them, never to a handful
+    for name, count in points.items():
+        assert count >= 20, f"{name}: {count} points on the run's axis 0-{duration_s} s: {points}"
+    first, last = stamps
+    assert 0.0 <= first < 0.5 and duration_s - 1.0 < last < duration_s + 1.0, stamps
+    assert x_range == [0, duration_s], x_range
+    assert reference_end > duration_s - 0.01, "the reference is not drawn to the run's end"
+    assert readout != "--"
+    assert _summary(run)["final_state"] == "done"
+
+
+def _faulting_config(tmp_path: Path) -> Path:
+    """The default run with its heave target replaced beyond the stroke at 0.5 s (a guard trip:
+    docs/safety.md)."""
+    config = yaml.safe_load((REPO / "sim_core" / "data" / "default_run.yaml").read_text())
+    config["faults"] = {"target_heave_at_s": 0.5, "target_heave_m": 1.0}
+    path = tmp_path / "fault.yaml"
+    path.write_text(yaml.safe_dump(config))
+    return path
+
+
+@pytest.mark.timeout(400)
+def test_a_realtime_run_faulted_on_purpose_shows_fault_and_its_reason(chromium, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    run = ConsoleRun(tmp_path, 5.0, clock="realtime", config=_faulting_config(tmp_path))
+    with sync_playwright() as playwright:
+        browser = _launch(playwright, chromium)
+        try:
+            page = _open_page(browser, run.url)
+            assert _press(page, "arm")["ok"]
+            assert _press(page, "start")["ok"]
+            _wait_page(page, run, "window.consoleStats.ends.length > 0", 120.0, "end with a reason")
+            end = _end_on_page(page, "fault")
+            badge = page.locator("#state").inner_text()
+            shown_reason = page.locator("#reason").inner_text()
+        finally:
+            browser.close()
+    run.finish()
+    summary = _summary(run)
+    assert summary["final_state"] == "fault", summary["final_state"]
+    assert end["reason"] == summary["reason"], (end, summary["reason"])
+    assert badge == "fault" and shown_reason == summary["reason"]
+
+
+@pytest.mark.timeout(400)
+def test_a_realtime_run_whose_model_node_dies_shows_fault_naming_it(chromium, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    run = ConsoleRun(tmp_path, 30.0, clock="realtime")
+    with sync_playwright() as playwright:
+        browser = _launch(playwright, chromium)
+        try:
+            page = _open_page(browser, run.url)
+            assert _press(page, "arm")["ok"]
+            assert _press(page, "start")["ok"]
+            page.wait_for_function("window.consoleStats.samples > 5", timeout=120000)
+            os.kill(run.node_pid(names.MODEL), signal.SIGKILL)
+            _wait_page(page, run, "window.consoleStats.ends.length > 0", 120.0, "end with a reason")
+            end = _end_on_page(page, "fault")
+        finally:
+            browser.close()
+    run.finish()
+    summary = _summary(run)
+    assert summary["final_state"] == "fault"
+    assert end["reason"] == summary["reason"], (end, summary["reason"])
+    # the watchdog that saw it first names the silent target or the stale wrench (test_faults)
+    assert "target stale" in end["reason"] or "wrench stale" in end["reason"], end
+
+
+@pytest.mark.timeout(400)
+def test_e_stop_from_the_page_in_realtime_shows_estopped_and_its_reason(chromium, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    run = ConsoleRun(tmp_path, 30.0, clock="realtime")
+    with sync_playwright() as playwright:
+        browser = _launch(playwright, chromium)
+        try:
+            page = _open_page(browser, run.url)
+            assert _press(page, "arm")["ok"]
+            assert _press(page, "start")["ok"]
+            page.wait_for_function("window.consoleStats.samples > 5", timeout=120000)
+            page.click("#estop")  # no confirmation
+            _wait_page(page, run, "window.consoleStats.ends.length > 0", 120.0, "end with a reason")
+            end = _end_on_page(page, "estopped")
+            beside = page.locator("#estop-alarm").inner_text()
+        finally:
+            browser.close()
+    run.finish()
+    summary = _summary(run)
+    assert summary["final_state"] == "estopped"
+    assert end["reason"] == summary["reason"] and "estop" in end["reason"], (end, summary)
+    assert beside == "ok"
+
+
+@pytest.mark.timeout(400)
+def test_a_silent_supervisor_turns_the_page_stale_until_it_is_heard_again(chromium, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    run = ConsoleRun(tmp_path, 2.0, clock="lockstep")
+    with sync_playwright() as playwright:
+        browser = _launch(playwright, chromium)
+        try:
+            page = _open_page(browser, run.url)
+            _wait_page(
+                page,
+                run,
+                "document.querySelector('#lamp-supervisor').className.includes('ok')",
+                120.0,
+                "supervisor lamp green",
+            )
+            supervisor = run.node_pid(names.SUPERVISOR)
+            os.kill(supervisor, signal.SIGSTOP)
+            try:
+                _wait_page(
+                    page,
+                    run,
+                    "window.consoleStats.stale.some(s => s.stale.includes('supervisor'))",
+                    60.0,
+                    "stale supervisor",
+                )
+                badge = page.locator("#state").inner_text()
+                lamp = page.locator("#lamp-supervisor").get_attribute("class")
+                stale_lamp = page.locator("#lamp-stale").get_attribute("class")
+                reason = page.locator("#reason").inner_text()
+            finally:
+                os.kill(supervisor, signal.SIGCONT)
+            _wait_page(
+                page,
+                run,
+                "document.querySelector('#lamp-supervisor').className.includes('ok')",
+                60.0,
+                "supervisor heard again",
+            )
+            badge_after = page.locator("#state").inner_text()
+            page.click("#estop")  # end the run from the page
+            _wait_ended(page, run, 120.0)
+        finally:
+            browser.close()
+    run.finish()
+    assert badge == "lost", badge
+    assert "alarm" in lamp and "alarm" in stale_lamp, (lamp, stale_lamp)
+    assert "supervisor not heard" in reason, reason
+    assert badge_after == "idle", badge_after
+
+
+@pytest.mark.timeout(400)
+def test_a_button_pressed_while_disconnected_says_so(chromium, tmp_path):
+    """The console process is killed under the page: the page says disconnected, and E-STOP
+    (always enabled) says it was not sent; the run goes on and is stopped from the command line."""
+    from playwright.sync_api import sync_playwright
+
+    run = ConsoleRun(tmp_path, 2.0, clock="lockstep")
+    with sync_playwright() as playwright:
+        browser = _launch(playwright, chromium)
+        try:
+            page = _open_page(browser, run.url)
+            os.kill(run.node_pid(names.CONSOLE), signal.SIGKILL)
+            _wait_page(
+                page,
+                run,
+                "document.querySelector('#state').textContent === 'disconnected'",
+                60.0,
+                "disconnection",
+            )
+            page.click("#estop")
+            beside = page.locator("#estop-alarm").inner_text()
+            not_sent = page.evaluate("window.consoleStats.notSent")
+        finally:
+            browser.close()
+    run.process.send_signal(signal.SIGINT)
+    run.finish()
+    assert not_sent == ["estop"]
+    assert "not sent" in beside and "disconnected" in beside, beside
