@@ -75,6 +75,25 @@ def chromium() -> str:
     return path
 
 
+_STARTED: list[subprocess.Popen[str]] = []
+
+
+@pytest.fixture(autouse=True)
+def _no_launcher_left() -> Any:
+    """A test that fails mid-run leaves no launcher behind: SIGINT (it stops its nodes), then
+    SIGKILL after a bounded wait."""
+    yield
+    while _STARTED:
+        process = _STARTED.pop()
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+            try:
+                process.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait(timeout=10)
+
+
 class ConsoleRun:
     """A ``run --console`` launcher process, its printed lines and its console's address."""
 
@@ -106,6 +125,7 @@ class ConsoleRun:
                 "0",
             ]
         )
+        _STARTED.append(self.process)
         self.lines: queue.Queue[str] = queue.Queue()
         self.output: list[str] = []
         threading.Thread(target=self._read, daemon=True).start()
@@ -426,15 +446,27 @@ def test_a_realtime_run_whose_model_node_dies_shows_fault_naming_it(chromium, tm
             assert _press(page, "arm")["ok"]
             assert _press(page, "start")["ok"]
             page.wait_for_function("window.consoleStats.samples > 5", timeout=120000)
-            os.kill(run.node_pid(names.MODEL), signal.SIGKILL)
+            model = run.node_pid(names.MODEL)
+            os.kill(model, signal.SIGKILL)
             _wait_page(page, run, "window.consoleStats.ends.length > 0", 120.0, "end with a reason")
             end = _end_on_page(page, "fault")
+            # the dead node falls silent: its row and the stale lamp turn red
+            _wait_page(
+                page,
+                run,
+                f"window.consoleStats.stale.some(s => s.stale.includes('{names.MODEL}'))",
+                60.0,
+                "stale model node",
+            )
+            stale_text = page.locator("#stale-text").inner_text()
         finally:
             browser.close()
     run.finish()
     summary = _summary(run)
     assert summary["final_state"] == "fault"
-    assert end["reason"] == summary["reason"], (end, summary["reason"])
+    # the launcher appends the exit it saw to the supervisor's reason, which the page shows
+    assert summary["reason"].startswith(end["reason"]), (end, summary["reason"])
+    assert names.MODEL in stale_text, stale_text
     # the watchdog that saw it first names the silent target or the stale wrench (test_faults)
     assert "target stale" in end["reason"] or "wrench stale" in end["reason"], end
 

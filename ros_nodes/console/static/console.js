@@ -39,6 +39,7 @@ function chartSpec(title, unit, lines) {
     height: 220,
     scales: { x: { time: false, range: () => [0, durationS || 1] } },
     axes: [{ label: "run time (s)" }, { label: unit }],
+    legend: { live: false }, // the numbers are in the readouts; hover still shows the cursor
     series: [{ label: "t (s)" }].concat(lines),
   };
 }
