@@ -160,3 +160,99 @@ def test_console_command_alone_serves_the_page_and_says_when_no_supervisor_answe
         "ok": False,
         "message": "supervisor not reachable",
     }
+
+
+TOKEN = "s3cret-token-0123456789-abc"
+
+
+def _listening(port: int) -> list[str]:
+    """Local addresses (dotted IPv4) with a socket listening on ``port`` (from /proc/net/tcp)."""
+    found = []
+    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
+        fields = line.split()
+        address, hex_port = fields[1].split(":")
+        if int(hex_port, 16) == port and fields[3] == "0A":  # LISTEN
+            found.append(".".join(str(int(address[i : i + 2], 16)) for i in (6, 4, 2, 0)))
+    return found
+
+
+@pytest.mark.timeout(300)
+def test_a_remote_console_keeps_its_token_out_of_the_run_and_foxglove_on_loopback(
+    tmp_path, monkeypatch
+):
+    """A bind beyond loopback with the token in the environment: the page listens on 0.0.0.0,
+    Foxglove (no token in its protocol) on 127.0.0.1 only, and no file of the run directory (its
+    logs and the console's parameters included) holds the token."""
+    from ros_nodes.console.server import TOKEN_ENV
+
+    monkeypatch.setenv(TOKEN_ENV, TOKEN)
+    out = tmp_path / "run"
+    process = start_cli(
+        [
+            "run",
+            "feedback",
+            "--clock",
+            "lockstep",
+            "--duration",
+            "0.5",
+            "--out",
+            str(out),
+            "--foxglove",
+            "--foxglove-port",
+            "0",
+            "--console-port",
+            "0",
+            "--console-host",
+            "0.0.0.0",
+            "--console-allow-remote",
+        ]
+    )
+    try:
+        assert process.stdout is not None
+        output: list[str] = []
+        for line in process.stdout:
+            output.append(line)
+            if "console: http" in line:
+                break
+        text = "".join(output)
+        foxglove_port = int(re.search(r"foxglove live: ws://127\.0\.0\.1:(\d+)", text).group(1))
+        console_port = int(re.search(r"console: http://0\.0\.0\.0:(\d+)", text).group(1))
+        foxglove_addresses = _listening(foxglove_port)
+        console_addresses = _listening(console_port)
+        rest, _ = process.communicate(timeout=240)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0, text + rest
+    assert foxglove_addresses == ["127.0.0.1"], foxglove_addresses
+    assert console_addresses == ["0.0.0.0"], console_addresses
+    files = [path for path in out.rglob("*") if path.is_file()]
+    assert any(path.name == "console_params.yaml" for path in files), files
+    holding = [str(path) for path in files if TOKEN.encode() in path.read_bytes()]
+    assert not holding, f"the token is in {holding}"
+
+
+def test_the_console_node_has_no_token_parameter_and_serves_with_the_environments(
+    tmp_path, monkeypatch
+):
+    from rclpy.parameter import Parameter
+
+    from ros_nodes.console.node import Console
+    from ros_nodes.console.server import TOKEN_ENV
+    from tests.ros_harness import NodeSet
+
+    monkeypatch.setenv(TOKEN_ENV, TOKEN)
+    nodes = NodeSet(tmp_path)
+    try:
+        console = Console(
+            context=nodes.observer().context, parameter_overrides=[Parameter("port", value=0)]
+        )
+        try:
+            assert not console.has_parameter("token")
+            assert not any("token" in name for name in console._parameters)
+            assert console.server.token == TOKEN
+        finally:
+            console.close()
+            console.destroy_node()
+    finally:
+        nodes.close()
