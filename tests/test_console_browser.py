@@ -103,6 +103,7 @@ class ConsoleRun:
         duration_s: float,
         clock: str = "lockstep",
         config: Path | None = None,
+        linger_s: float = 0.0,
     ) -> None:
         self.out = tmp_path / "runs"
         self.duration_s = duration_s
@@ -122,7 +123,7 @@ class ConsoleRun:
                 "--console-port",
                 "0",
                 "--console-linger",
-                "0",
+                str(linger_s),
             ]
         )
         _STARTED.append(self.process)
@@ -366,7 +367,7 @@ def test_a_realtime_run_draws_live_curves_on_its_own_time_axis(chromium, tmp_pat
     from playwright.sync_api import sync_playwright
 
     duration_s = 3.0
-    run = ConsoleRun(tmp_path, duration_s=duration_s, clock="realtime")
+    run = ConsoleRun(tmp_path, duration_s=duration_s, clock="realtime", linger_s=120.0)
     with sync_playwright() as playwright:
         browser = _launch(playwright, chromium)
         try:
@@ -385,9 +386,26 @@ def test_a_realtime_run_draws_live_curves_on_its_own_time_axis(chromium, tmp_pat
             x_range = page.evaluate("[charts.heave.scales.x.min, charts.heave.scales.x.max]")
             readout = page.locator("#ro-heave").inner_text()
             states = _states_seen(page)
+            width = page.evaluate("document.documentElement.scrollWidth")
+            # the post-run view in one click: the run's link, once its summary is written
+            run.wait_line(r"console still at", 120.0)
+            _wait_page(
+                page,
+                run,
+                "[...document.querySelectorAll('#runs li')]"
+                ".some(li => li.textContent.includes('done'))",
+                60.0,
+                "the run listed done",
+            )
+            page.locator("#runs li", has_text="done").locator("a").first.click()
+            page.wait_for_selector("#run-detail pre", timeout=30000)
+            detail = page.locator("#run-detail pre").inner_text()
         finally:
             browser.close()
+    run.process.send_signal(signal.SIGINT)  # the console lingers until Ctrl-C
     assert run.finish() == 0, "".join(run.output)
+    assert json.loads(detail)["final_state"] == "done"
+    assert width <= 1400, f"the page is {width} px wide in a 1400 px window"
     assert states[-1] == "done", states
     # 20 Hz for 3 s: 60 samples; a loaded machine may thin them, never to a handful
     for name, count in points.items():
@@ -425,6 +443,7 @@ def test_a_realtime_run_faulted_on_purpose_shows_fault_and_its_reason(chromium, 
             end = _end_on_page(page, "fault")
             badge = page.locator("#state").inner_text()
             shown_reason = page.locator("#reason").inner_text()
+            guard_lamp = page.locator("#lamp-guard").get_attribute("class")
         finally:
             browser.close()
     run.finish()
@@ -432,6 +451,7 @@ def test_a_realtime_run_faulted_on_purpose_shows_fault_and_its_reason(chromium, 
     assert summary["final_state"] == "fault", summary["final_state"]
     assert end["reason"] == summary["reason"], (end, summary["reason"])
     assert badge == "fault" and shown_reason == summary["reason"]
+    assert "alarm" in guard_lamp, f"a guard trip ({summary['reason']}) with the lamp {guard_lamp}"
 
 
 @pytest.mark.timeout(400)

@@ -167,8 +167,25 @@ def await_operator(run: Launch) -> None:
         "the operator to start the run",
     )
     if client.state != names.RUNNING:
+        try:  # the reason comes on /diagnostics, shortly after the state
+            client.spin_until(lambda: client.reason_state == client.state, 2.0, "the reason")
+        except RunError:
+            pass
         raise RunError(f"the run did not start: {client.state} ({client.reason})")
     run.say(f"running ({', '.join(run.nodes)}), started from the console")
+
+
+def report_exit(run: Launch, when: str) -> bool:
+    """Say so if the console process has exited (``when``: "during the run", ...); True then."""
+    from ros_nodes.launcher.processes import tail
+
+    if run.console is None or run.console.returncode is None:
+        return False
+    run.say(
+        f"console: exited with code {run.console.returncode} {when}; the run went on without "
+        f"it; last log lines:\n{tail(run.console.log_path)}"
+    )
+    return True
 
 
 RELAY_TIMEOUT_S = 5.0
@@ -182,6 +199,8 @@ def relayed(run: Launch) -> None:
 
     client = run.client
     if client is None or not client.is_open or run.console is None:
+        return
+    if report_exit(run, "during the run"):
         return
     try:
         client.spin_until(
@@ -209,7 +228,7 @@ def linger(run: Launch) -> None:
         end = time.monotonic() + (linger_s if linger_s is not None else math.inf)
         try:
             while time.monotonic() < end and not run.interrupted:
-                if run.console.returncode is not None:
+                if report_exit(run, "after the run"):
                     break
                 time.sleep(0.2)  # nothing to spin: only waiting for the operator's Ctrl-C
         except KeyboardInterrupt:

@@ -162,12 +162,6 @@ function lamp(id, level, text) { // level: "ok", "warn", "alarm", "off"
   if (text !== undefined) item.dataset.text = text;
 }
 
-function levelOf(nodes, pattern) {
-  let worst = -1;
-  for (const [name, n] of Object.entries(nodes)) if (pattern.test(name)) worst = Math.max(worst, n.level);
-  return worst;
-}
-
 function valueOf(values, pattern) {
   for (const [key, v] of Object.entries(values)) if (pattern.test(key)) return v;
   return null;
@@ -230,13 +224,19 @@ function onStatus(frame) {
   // lamps
   lamp("supervisor", supervisorSilent ? "alarm" : (frame.supervisor_age_s === null ? "off" : "ok"));
   lamp("data", stale.includes("data") ? "alarm" : (frame.state === "running" ? "ok" : "off"));
-  const monitor = levelOf(nodes, /monitor/);
-  const monitorValue = valueOf(values, /monitor/);
-  lamp("monitor", monitor >= 2 ? "alarm" : monitor === 1 ? "warn" : (monitor === 0 || monitorValue !== null) ? "ok" : "off");
-  const guard = /guard|stroke/i.test(reason) ? 2 : -1;
-  lamp("guard", guard >= 2 ? "alarm" : frame.state === "running" ? "ok" : "off");
-  const watchdog = /watchdog|not heard|missing|died|timeout|stale/i.test(frame.reason || "");
-  lamp("watchdogs", watchdog ? "alarm" : Object.keys(nodes).length ? "ok" : "off");
+  // the synchronisation monitor reports on the model's diagnostics (tracking_*, energy_lag_*)
+  const model = nodes.aeroelastic_model;
+  const tracking = valueOf(values, /\.(tracking_|energy_lag_)/) !== null;
+  const outOfSync = model && model.level >= 2 && /sync|unstable/.test(model.message);
+  lamp("monitor", outOfSync ? "alarm" : tracking ? "ok" : "off");
+  // the envelope guard is the setpoint publisher's: its fault value, its level
+  const guardFault = values["setpoint_publisher.fault"];
+  const setpoint = nodes.setpoint_publisher;
+  const guardTripped = (guardFault && !/^(|none|false)$/i.test(guardFault)) || (setpoint && setpoint.level >= 2);
+  lamp("guard", guardTripped ? "alarm" : setpoint ? "ok" : "off");
+  const watchdog = frame.state === "fault" &&
+    /stale|timeout|not heard|missing|died|exited|lost/i.test(frame.reason || "");
+  lamp("watchdogs", watchdog || stale.some((s) => s !== "data") ? "alarm" : Object.keys(nodes).length ? "ok" : "off");
   lamp("stale", stale.length ? "alarm" : "ok");
   el("stale-text").textContent = stale.length ? `stale: ${stale.join(", ")}` : "";
   const ended = ENDED.includes(frame.state);
@@ -381,4 +381,5 @@ setInterval(() => {
     el("stale-text").textContent = `stale: the console not heard for ${((performance.now() - lastStatusMs) / 1000).toFixed(1)} s`;
   }
 }, 250);
+setInterval(loadRuns, 2000); // a run's summary and plots appear after it ends
 connect();
