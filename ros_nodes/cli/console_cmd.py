@@ -55,6 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def console_parameters(args: argparse.Namespace) -> list[str]:
     """The console node's ROS arguments for ``args``."""
+    from ros_nodes.console.launch import WAKE_INTERVAL_S
+
     values = {
         "mode": args.mode,
         "clock_mode": args.clock,
@@ -63,6 +65,7 @@ def console_parameters(args: argparse.Namespace) -> list[str]:
         "port": str(args.port),
         "allow_remote": "true" if args.allow_remote else "false",
         "runs_dir": str(args.runs_dir),
+        "executor_wake_interval_s": str(WAKE_INTERVAL_S),
         "config_file": str(args.config.resolve()) if args.config else "",
     }
     ros_args = ["--ros-args"]

@@ -69,6 +69,12 @@ def accepts(host: str, port: int) -> bool:
         return False
 
 
+WAKE_INTERVAL_S = 0.01
+"""The console's ``executor_wake_interval_s`` (:mod:`ros_nodes.executor`): it takes the 1 kHz
+topics in batches, waking at most every 10 ms, instead of preempting the loop's processes once
+per message (a sample then waits up to 10 ms before it goes to the page)."""
+
+
 def params_file(
     options: ConsoleOptions,
     port: int,
@@ -87,6 +93,7 @@ def params_file(
         "allow_remote": options.allow_remote,
         "runs_dir": str(runs_dir.resolve()),
         "foxglove_port": options.foxglove_port,
+        "executor_wake_interval_s": WAKE_INTERVAL_S,
     }
     if duration_s is not None:  # the page's time axis and reference follow --duration
         values["loop.duration_s"] = float(duration_s)

@@ -76,6 +76,7 @@ class Console(Node):
         self._reference = protocol.reference_series(simulation.freeflight_reference(config))
         self._latest = np.full(len(protocol.SERIES), np.nan)
         self._motion = np.zeros((3, 2))
+        self._raw_motion: dict[tuple[int, int], bytes] = {}
         self._wrench = np.zeros(6)
         self._stamp_s = math.nan
         self._t0_s: float | None = 0.0 if self.clock_mode == "lockstep" else None
@@ -141,26 +142,31 @@ class Console(Node):
         )
 
     def _on_motion(self, data: bytes, columns: tuple[int, int]) -> None:
-        _, problem = wire_io.motion_from_cdr(data, self._motion)
-        if not problem:
-            self._latest[columns[0]] = self._motion[0, 0]
-            self._latest[columns[1]] = self._motion[0, 1]
+        self._raw_motion[columns] = data  # parsed only when a sample goes out (20 Hz, not 1 kHz)
 
     def _on_wrench(self, data: bytes) -> None:
+        now = time.monotonic()
+        self._board.sample(now)
+        if self._t0_s is not None and now - self._last_send_s < self._send_period_s:
+            return  # decimated: not parsed
         stamp_ns, problem = wire_io.wrench_from_cdr(data, self._wrench)
         if problem or stamp_ns is None:
             return
         self._stamp_s = stamp_ns * 1e-9
+        if self._t0_s is None:
+            if self._state != names.RUNNING:
+                return
+            self._t0_s = self._stamp_s  # realtime: the run's first balance sample is t = 0
+        self._last_send_s = now
         self._latest[6] = self._wrench[3]  # Mx
         self._latest[7] = self._wrench[2]  # Fz
         self._latest[8] = self._wrench[4]  # My
-        now = time.monotonic()
-        self._board.sample(now)
-        if self._t0_s is None and self._state == names.RUNNING:
-            self._t0_s = self._stamp_s
-        if self._t0_s is not None and now - self._last_send_s >= self._send_period_s:
-            self._last_send_s = now
-            self._send_sample()
+        for columns, raw in self._raw_motion.items():
+            _, motion_problem = wire_io.motion_from_cdr(raw, self._motion)
+            if not motion_problem:
+                self._latest[columns[0]] = self._motion[0, 0]
+                self._latest[columns[1]] = self._motion[0, 1]
+        self._send_sample()
 
     def _send_sample(self) -> None:
         """The newest values as one sample, at once (no timer between the balance and the page)."""
