@@ -114,9 +114,15 @@ def with_console(out: Path, duration_s: float, rt_priority: int, chromium: str) 
         latencies = page.evaluate("window.consoleStats.latenciesS")
         times_ms = page.evaluate("window.consoleStats.sampleTimesMs")
         end = page.evaluate("window.consoleStats.ends[0]")
+        redraws = page.evaluate("window.consoleStats.redrawMs")
+        to_console = page.evaluate("window.consoleStats.toConsoleS")
         browser.close()
     process.communicate(timeout=300)
     figures = _figures(out)
+    figures["redraw_p50_ms"] = statistics.median(redraws) if redraws else None
+    figures["stamp_to_console_send_p50_ms"] = (
+        1000 * statistics.median(to_console) if to_console else None
+    )
     span_s = (times_ms[-1] - times_ms[0]) / 1000 if len(times_ms) > 1 else float("nan")
     figures["page_rate_hz"] = (len(times_ms) - 1) / span_s if span_s > 0 else None
     figures["page_delay_p50_ms"] = 1000 * statistics.median(latencies) if latencies else None
@@ -222,7 +228,14 @@ def main() -> None:
         print(
             f"  {key}: {_median([b[key] for b, _ in rows])} | {_median([c[key] for _, c in rows])}"
         )
-    for key in ("page_rate_hz", "page_delay_p50_ms", "page_delay_p99_ms", "end_state_to_page_ms"):
+    for key in (
+        "page_rate_hz",
+        "page_delay_p50_ms",
+        "page_delay_p99_ms",
+        "end_state_to_page_ms",
+        "redraw_p50_ms",
+        "stamp_to_console_send_p50_ms",
+    ):
         print(f"  {key}: {_median([c[key] for _, c in rows])}")
     stops = []
     with tempfile.TemporaryDirectory() as tmp:

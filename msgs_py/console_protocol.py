@@ -8,15 +8,16 @@ Frames the server sends (one JSON object per WebSocket text message, ``type`` fi
   config over the run's duration, decimated: ``t_s``, ``heave_m``, ``pitch_rad``,
   ``moment_x_nm``, ``gust_m_s`` (equal-length lists). ``duration_s`` is the run's (the chart's
   time axis is 0 to it); a node or supervisor not heard for ``heartbeat_s`` is stale.
-- ``samples``: ``{"type": "samples", "t_s": [...], "stamp_s": [...], "series": {name: [...]}}``,
-  the decimated live signals, names of :data:`SERIES` (SI units in the names; ``null`` where not
-  yet received). ``t_s`` is run time (0 at the run's start, in both clocks); ``stamp_s`` the
-  balance sample's own stamp (sim time in lockstep, wall time in realtime). A sample is sent once,
+- ``samples``: ``{"type": "samples", "t_s": [...], "stamp_s": [...], "sent_s": float,
+  "series": {name: [...]}}``, the decimated live signals, names of :data:`SERIES` (SI units in
+  the names; ``null`` where not yet received). ``t_s`` is run time (0 at the run's start, in both
+  clocks); ``stamp_s`` the balance sample's own stamp (sim time in lockstep, wall time in
+  realtime); ``sent_s`` the console's wall time when it sent the frame. A sample is sent once,
   when it arrived: no frame means no new data.
 - ``status``: ``{"type": "status", "state": str, "reason": str, "stamp_s": float | null,
-  "reported_state": str,
-  "supervisor_age_s": float | null, "data_age_s": float | null, "stale": [str], "nodes": {node:
-  {"level": int, "message": str, "age_s": float, "stale": bool}}, "values": {key: str}}``, the
+  "reported_state": str, "supervisor_age_s": float | null, "data_age_s": float | null,
+  "stale": [str], "nodes": {node: {"level": int, "message": str, "age_s": float, "stale":
+  bool}}, "values": {key: str}}``, the
   supervisor's state and each node's last diagnostics (``values`` holds the loop timing and the
   compensator's and monitor's estimates where the run publishes them). ``stamp_s`` is the stamp
   of the supervisor's newest report (its clock: wall time in realtime), which told
@@ -154,13 +155,21 @@ def samples_frame(
     times_s: Sequence[float],
     rows: Sequence[Sequence[float]],
     stamps_s: Sequence[float] | None = None,
+    sent_s: float | None = None,
 ) -> str:
     """A ``samples`` frame: ``rows[i]`` holds the :data:`SERIES` values at run time
-    ``times_s[i]``, stamped ``stamps_s[i]`` (default: the run times)."""
+    ``times_s[i]``, stamped ``stamps_s[i]`` (default: the run times); ``sent_s`` is the
+    console's wall time when it sent the frame (splits the delay to the page)."""
     series = {name: [_finite(row[i]) for row in rows] for i, name in enumerate(SERIES)}
     stamps = list(stamps_s) if stamps_s is not None else list(times_s)
     return json.dumps(
-        {"type": "samples", "t_s": list(times_s), "stamp_s": stamps, "series": series}
+        {
+            "type": "samples",
+            "t_s": list(times_s),
+            "stamp_s": stamps,
+            "sent_s": sent_s,
+            "series": series,
+        }
     )
 
 

@@ -382,6 +382,9 @@ def test_a_realtime_run_draws_live_curves_on_its_own_time_axis(chromium, tmp_pat
                 page.screenshot(path=os.environ[SCREENSHOT_ENV])
             points = {name: page.evaluate(_POINTS_ON_AXIS, name) for name in CURVES}
             stamps = page.evaluate("[live.t[0], live.t[live.t.length - 1]]")
+            # a sample is sent once, when a new one arrived: no stamp twice
+            repeated = page.evaluate("live.stamps.length - new Set(live.stamps).size")
+            received = page.evaluate("window.consoleStats.samples")
             reference_end = page.evaluate("reference.t_s[reference.t_s.length - 1]")
             x_range = page.evaluate("[charts.heave.scales.x.min, charts.heave.scales.x.max]")
             readout = page.locator("#ro-heave").inner_text()
@@ -410,6 +413,7 @@ def test_a_realtime_run_draws_live_curves_on_its_own_time_axis(chromium, tmp_pat
     # 20 Hz for 3 s: 60 samples; a loaded machine may thin them, never to a handful
     for name, count in points.items():
         assert count >= 20, f"{name}: {count} points on the run's axis 0-{duration_s} s: {points}"
+    assert repeated == 0, f"{repeated} of {received} samples re-sent with a stamp seen before"
     first, last = stamps
     assert 0.0 <= first < 0.5 and duration_s - 1.0 < last < duration_s + 1.0, stamps
     assert x_range == [0, duration_s], x_range

@@ -173,7 +173,9 @@ class Console(Node):
         assert self._t0_s is not None
         t_s = self._stamp_s - self._t0_s
         row = [float(v) for v in self._latest]
-        self.server.broadcast(protocol.samples_frame([t_s], [row], [self._stamp_s]))
+        self.server.broadcast(
+            protocol.samples_frame([t_s], [row], [self._stamp_s], sent_s=time.time())
+        )
         if self.foxglove is not None:
             values = {
                 name: (v if math.isfinite(v) else None)

@@ -5,11 +5,12 @@
 const params = new URLSearchParams(location.search);
 const token = params.get("token") || "";
 const stats = { samples: 0, frames: 0, states: [], replies: [], lastLatencyS: null, latenciesS: [],
-  sampleTimesMs: [], errors: [], ends: [], stale: [], notSent: [] };
+  sampleTimesMs: [], errors: [], ends: [], stale: [], notSent: [], redrawMs: [],
+  toConsoleS: [] };
 window.consoleStats = stats; // read by the browser test and handy in the devtools
 
 const ENDED = ["done", "fault", "estopped"];
-const live = { t: [], series: {} };
+const live = { t: [], stamps: [], series: {} };
 let reference = null;
 let limits = null;
 let durationS = null;
@@ -21,6 +22,7 @@ let nextId = 1;
 let lastState = "";
 let lastStatusMs = 0;
 let dirty = false;
+let lastRedrawMs = 0;
 const pending = {}; // request id -> button name
 const MAX_LIVE = 20000;
 
@@ -99,8 +101,11 @@ function buildCharts() {
 function redraw() {
   dirty = false;
   if (!charts.heave) return;
+  const begin = performance.now();
   for (const name of ["heave", "pitch", "loads"]) charts[name].setData(chartData(name), false);
   for (const name of ["heave", "pitch", "loads"]) charts[name].redraw(false, true);
+  lastRedrawMs = performance.now();
+  if (stats.redrawMs.length < 100000) stats.redrawMs.push(lastRedrawMs - begin);
 }
 
 function scheduleRedraw() {
@@ -120,9 +125,11 @@ function onSamples(frame) {
     const t = frame.t_s[i];
     if (live.t.length && t < live.t[live.t.length - 1]) { // a new run: its own axis
       live.t.length = 0;
+      live.stamps.length = 0;
       for (const values of Object.values(live.series)) values.length = 0;
     }
     live.t.push(t);
+    live.stamps.push(frame.stamp_s ? frame.stamp_s[i] : t);
     for (const [name, values] of Object.entries(frame.series)) {
       (live.series[name] = live.series[name] || []).push(values[i]);
     }
@@ -130,6 +137,7 @@ function onSamples(frame) {
   if (live.t.length > MAX_LIVE) {
     const drop = live.t.length - MAX_LIVE;
     live.t.splice(0, drop);
+    live.stamps.splice(0, drop);
     for (const values of Object.values(live.series)) values.splice(0, drop);
   }
   stats.samples += frame.t_s.length;
@@ -138,6 +146,9 @@ function onSamples(frame) {
   if (clockMode === "realtime" && Number.isFinite(stamp)) { // wall time: balance stamp to the page
     stats.lastLatencyS = Date.now() / 1000 - stamp;
     if (stats.latenciesS.length < 100000) stats.latenciesS.push(stats.lastLatencyS);
+    if (Number.isFinite(frame.sent_s) && stats.toConsoleS.length < 100000) {
+      stats.toConsoleS.push(frame.sent_s - stamp); // balance stamp to the console's send
+    }
   }
   if (stats.sampleTimesMs.length < 100000) stats.sampleTimesMs.push(performance.now());
   const last = (name) => { const v = frame.series[name]; return v ? v[v.length - 1] : null; };
