@@ -537,12 +537,14 @@ def test_a_silent_supervisor_turns_the_page_stale_until_it_is_heard_again(chromi
                 "supervisor lamp green",
             )
             supervisor = run.node_pid(names.SUPERVISOR)
+            before = page.evaluate("window.consoleStats.stale.length")
             os.kill(supervisor, signal.SIGSTOP)
             try:
                 _wait_page(
                     page,
                     run,
-                    "window.consoleStats.stale.some(s => s.stale.includes('supervisor'))",
+                    f"window.consoleStats.stale.slice({before})"
+                    ".some(s => s.stale.includes('supervisor'))",
                     60.0,
                     "stale supervisor",
                 )

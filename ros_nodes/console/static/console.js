@@ -202,7 +202,7 @@ function onStatus(frame) {
   let reason = frame.reason || "";
   if (supervisorSilent) {
     const age = frame.supervisor_age_s;
-    reason = `supervisor not heard for ${age === null ? "ever" : age.toFixed(1) + " s"}` +
+    reason = (age === null ? "supervisor not heard yet" : `supervisor not heard for ${age.toFixed(1)} s`) +
       ` (last state ${frame.state}): the console lost the graph or the supervisor died`;
     shown = "lost";
   }
