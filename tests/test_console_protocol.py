@@ -448,6 +448,15 @@ def test_the_console_params_file_never_holds_the_token(tmp_path: Path):
     assert console_env(options, {"PATH": "/bin"}) == {"PATH": "/bin", TOKEN_ENV: TOKEN}
 
 
+def test_the_console_process_gets_the_further_host_names(tmp_path: Path):
+    from ros_nodes.console.launch import ConsoleOptions, console_env
+    from ros_nodes.console.server import HOSTS_ENV
+
+    options = ConsoleOptions(hosts=("rig.lab.example",))
+    assert console_env(options, {HOSTS_ENV: "a.example"})[HOSTS_ENV] == "a.example,rig.lab.example"
+    assert HOSTS_ENV not in console_env(ConsoleOptions(), {})
+
+
 def test_stopping_the_server_with_a_page_open_closes_it_going_away(tmp_path: Path):
     import aiohttp
 

@@ -238,10 +238,11 @@ def test_the_console_node_has_no_token_parameter_and_serves_with_the_environment
     from rclpy.parameter import Parameter
 
     from ros_nodes.console.node import Console
-    from ros_nodes.console.server import TOKEN_ENV
+    from ros_nodes.console.server import HOSTS_ENV, TOKEN_ENV
     from tests.ros_harness import NodeSet
 
     monkeypatch.setenv(TOKEN_ENV, TOKEN)
+    monkeypatch.setenv(HOSTS_ENV, "rig.lab.example")
     nodes = NodeSet(tmp_path)
     try:
         console = Console(
@@ -251,6 +252,7 @@ def test_the_console_node_has_no_token_parameter_and_serves_with_the_environment
             assert not console.has_parameter("token")
             assert not any("token" in name for name in console._parameters)
             assert console.server.token == TOKEN
+            assert "rig.lab.example" in console.server.allowed_hosts
         finally:
             console.close()
             console.destroy_node()

@@ -37,6 +37,8 @@ class ConsoleOptions:
     token: str = ""
     """Never written to a file nor a command line: the console gets it in its environment."""
     allow_remote: bool = False
+    hosts: tuple[str, ...] = ()
+    """Further ``Host`` names the page answers to (DNS rebinding: docs/console.md)."""
     linger_s: float | None = None
     """After the run: how long the console keeps serving (None: until Ctrl-C; 0: it closes)."""
     operator_timeout_s: float = 3600.0
@@ -103,13 +105,17 @@ def params_file(
 
 def console_env(options: ConsoleOptions, env: dict[str, str]) -> dict[str, str]:
     """The console process's environment: ``env`` with the token of ``options`` (else the one
-    the launcher's own environment holds, read by the console itself)."""
-    from ros_nodes.console.server import TOKEN_ENV, TOKEN_FILE_ENV
+    the launcher's own environment holds, read by the console itself) and its further Host
+    names."""
+    from ros_nodes.console.server import HOSTS_ENV, TOKEN_ENV, TOKEN_FILE_ENV
 
     own = dict(env)
     if options.token:
         own.pop(TOKEN_FILE_ENV, None)
         own[TOKEN_ENV] = options.token
+    if options.hosts:
+        given = [own.get(HOSTS_ENV, ""), *options.hosts]
+        own[HOSTS_ENV] = ",".join(name for name in given if name)
     return own
 
 
