@@ -115,7 +115,17 @@ def test_console_command_alone_serves_the_page_and_says_when_no_supervisor_answe
 
     lease = launcher.reserve_domain_id(None, 170, 229)
     process = start_cli(
-        ["console", "--domain-id", str(lease.domain_id), "--port", "0", "--runs-dir", str(tmp_path)]
+        [
+            "console",
+            "--domain-id",
+            str(lease.domain_id),
+            "--port",
+            "0",
+            "--runs-dir",
+            str(tmp_path),
+            "--duration",
+            "7",
+        ]
     )
     try:
         assert process.stdout is not None
@@ -153,6 +163,8 @@ def test_console_command_alone_serves_the_page_and_says_when_no_supervisor_answe
     assert "E-STOP" in html
     assert hello["type"] == "hello" and hello["read_only"] is False
     assert hello["limits"]["heave"] == [-0.1, 0.1], hello["limits"]  # default stroke, m
+    assert hello["duration_s"] == 7.0  # the chart's axis follows --duration
+    assert hello["reference"]["t_s"][-1] > 6.9  # and the reference is drawn to its end
     assert reply == {
         "type": "reply",
         "id": 1,

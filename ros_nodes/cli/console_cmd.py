@@ -24,6 +24,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     parser.add_argument("--domain-id", type=int, required=True, help="the run's ROS_DOMAIN_ID")
     parser.add_argument("--config", type=Path, help="the run's config (for the reference)")
     parser.add_argument("--mode", choices=("feedback", "feedforward"), default="feedback")
+    parser.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="the run's duration: the charts' time axis and the reference (default: config)",
+    )
     parser.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime")
     parser.add_argument("--host", default="127.0.0.1", help="address to bind (default loopback)")
     parser.add_argument("--port", type=int, default=8080, help="TCP port (0: any free port)")
@@ -68,6 +74,8 @@ def console_parameters(args: argparse.Namespace) -> list[str]:
         "executor_wake_interval_s": str(WAKE_INTERVAL_S),
         "config_file": str(args.config.resolve()) if args.config else "",
     }
+    if args.duration is not None:
+        values["loop.duration_s"] = str(float(args.duration))
     ros_args = ["--ros-args"]
     for name, value in values.items():
         ros_args += ["-p", f"{name}:={value}" if value != "" else f"{name}:=''"]
