@@ -469,7 +469,13 @@ def test_a_realtime_run_whose_model_node_dies_shows_fault_naming_it(chromium, tm
             page = _open_page(browser, run.url)
             assert _press(page, "arm")["ok"]
             assert _press(page, "start")["ok"]
-            page.wait_for_function("window.consoleStats.samples > 5", timeout=120000)
+            _wait_page(
+                page,
+                run,
+                "lastState === 'running' && live.t.length > 5 && live.t[live.t.length - 1] > 0.3",
+                120.0,
+                "live samples while running",
+            )
             model = run.node_pid(names.MODEL)
             os.kill(model, signal.SIGKILL)
             _wait_page(page, run, "window.consoleStats.ends.length > 0", 120.0, "end with a reason")
