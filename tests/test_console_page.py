@@ -172,3 +172,21 @@ def test_the_runs_list_is_rebuilt_only_when_it_changes(fake, page, tmp_path: Pat
     page.click("#runs a")
     page.wait_for_selector("#run-detail pre", timeout=10000)
     assert json.loads(page.locator("#run-detail pre").inner_text())["final_state"] == "done"
+
+
+def test_a_console_that_falls_silent_with_its_socket_open_is_an_alarm(fake, page):
+    """The console sends a status frame at least every 0.2 s; this fake one sends one only: beyond
+    the heartbeat (2 s) the page says the console is not heard."""
+    fake.status("running", nodes={"supervisor": _node()}, supervisor_age_s=0.1)
+    _wait_state(page, "running")
+    assert "ok" in (page.locator("#lamp-link").get_attribute("class") or "")
+    page.wait_for_function(
+        "document.querySelector('#stale-text').textContent.includes('console not heard')",
+        timeout=15000,
+    )
+    assert "alarm" in (page.locator("#lamp-link").get_attribute("class") or "")
+    fake.status("running", nodes={"supervisor": _node()}, supervisor_age_s=0.1)
+    page.wait_for_function(
+        "document.querySelector('#lamp-link').className.includes('ok')", timeout=10000
+    )
+    assert "console not heard" not in page.locator("#stale-text").inner_text()

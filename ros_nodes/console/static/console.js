@@ -195,6 +195,7 @@ function shortNumber(text) {
 
 function onStatus(frame) {
   lastStatusMs = performance.now();
+  lamp("link", "ok"); // heard: the page's own watchdog of the console (below) is satisfied
   const stale = frame.stale || [];
   const supervisorSilent = stale.includes("supervisor");
   const state = el("state");
