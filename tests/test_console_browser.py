@@ -376,10 +376,14 @@ def test_a_realtime_run_draws_live_curves_on_its_own_time_axis(chromium, tmp_pat
             assert page.locator("#start").is_disabled()  # not armed yet
             assert _press(page, "arm")["ok"]
             assert _press(page, "start")["ok"]
+            if os.environ.get(SCREENSHOT_ENV):  # mid-run: the reference drawn ahead of the live
+                page.wait_for_function(
+                    f"live.t.length && live.t[live.t.length - 1] > {0.7 * duration_s}",
+                    timeout=120000,
+                )
+                page.screenshot(path=os.environ[SCREENSHOT_ENV])
             _wait_ended(page, run, 240.0)
             page.wait_for_timeout(300)  # the last animation frame
-            if os.environ.get(SCREENSHOT_ENV):
-                page.screenshot(path=os.environ[SCREENSHOT_ENV])
             points = {name: page.evaluate(_POINTS_ON_AXIS, name) for name in CURVES}
             stamps = page.evaluate("[live.t[0], live.t[live.t.length - 1]]")
             # a sample is sent once, when a new one arrived: no stamp twice
