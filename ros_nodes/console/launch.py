@@ -5,6 +5,9 @@ its death is logged but ends nothing. With a console the launcher does not arm a
 itself: it waits for the operator to do it from the page (or from the command line, through the
 same services), and after the run keeps the console serving the summary and plots until Ctrl-C
 (or ``linger_s``).
+
+The token reaches the console process in its environment (``HYBRID_TUNNEL_CONSOLE_TOKEN``),
+never in its parameters file (which ends in the run directory's ``logs/``) nor on a command line.
 """
 
 from __future__ import annotations
@@ -32,7 +35,10 @@ class ConsoleOptions:
     port: int = 8080
     """TCP port; 0 picks a free one (the launcher chooses it before the start, to print it)."""
     token: str = ""
+    """Never written to a file nor a command line: the console gets it in its environment."""
     allow_remote: bool = False
+    hosts: tuple[str, ...] = ()
+    """Further ``Host`` names the page answers to (DNS rebinding: docs/console.md)."""
     linger_s: float | None = None
     """After the run: how long the console keeps serving (None: until Ctrl-C; 0: it closes)."""
     operator_timeout_s: float = 3600.0
@@ -65,21 +71,52 @@ def accepts(host: str, port: int) -> bool:
         return False
 
 
+WAKE_INTERVAL_S = 0.01
+"""The console's ``executor_wake_interval_s`` (:mod:`ros_nodes.executor`): it takes the 1 kHz
+topics in batches, waking at most every 10 ms, instead of preempting the loop's processes once
+per message (a sample then waits up to 10 ms before it goes to the page)."""
+
+
 def params_file(
-    options: ConsoleOptions, port: int, runs_dir: Path, base: dict[str, object], path: Path
+    options: ConsoleOptions,
+    port: int,
+    runs_dir: Path,
+    base: dict[str, object],
+    path: Path,
+    *,
+    duration_s: float | None = None,
 ) -> Path:
-    """Write the console's parameters (``base``: the run's common ones) to ``path``."""
+    """Write the console's parameters (``base``: the run's common ones) to ``path``: never the
+    token (:func:`console_env` carries it)."""
     values = {
         **base,
         "host": options.host,
         "port": port,
-        "token": options.token,
         "allow_remote": options.allow_remote,
         "runs_dir": str(runs_dir.resolve()),
         "foxglove_port": options.foxglove_port,
+        "executor_wake_interval_s": WAKE_INTERVAL_S,
     }
+    if duration_s is not None:  # the page's time axis and reference follow --duration
+        values["loop.duration_s"] = float(duration_s)
     path.write_text(yaml.safe_dump({NODE_NAME: {"ros__parameters": values}}, sort_keys=False))
     return path
+
+
+def console_env(options: ConsoleOptions, env: dict[str, str]) -> dict[str, str]:
+    """The console process's environment: ``env`` with the token of ``options`` (else the one
+    the launcher's own environment holds, read by the console itself) and its further Host
+    names."""
+    from ros_nodes.console.server import HOSTS_ENV, TOKEN_ENV, TOKEN_FILE_ENV
+
+    own = dict(env)
+    if options.token:
+        own.pop(TOKEN_FILE_ENV, None)
+        own[TOKEN_ENV] = options.token
+    if options.hosts:
+        given = [own.get(HOSTS_ENV, ""), *options.hosts]
+        own[HOSTS_ENV] = ",".join(name for name in given if name)
+    return own
 
 
 CONSOLE_START_TIMEOUT_S = 30.0
@@ -94,13 +131,22 @@ def start_console(run: Launch, params_path: Path, env: dict[str, str]) -> None:
 
     console = run.options.console
     assert console is not None and run.client is not None
+    from ros_nodes.console.foxglove_live import HOST as FOXGLOVE_HOST
+
     port = console.port or free_port(console.host)
     if console.foxglove_port == 0:
-        console = dataclasses.replace(console, foxglove_port=free_port(console.host))
+        console = dataclasses.replace(console, foxglove_port=free_port(FOXGLOVE_HOST))
     common = yaml.safe_load(params_path.read_text())["/**"]["ros__parameters"]
     common = {**common, "mode": run.options.mode}
-    own = params_file(console, port, run.bag.parent, common, run.work_dir / "console_params.yaml")
-    process = run.console = start_node(names.CONSOLE, own, env, run.work_dir)
+    own = params_file(
+        console,
+        port,
+        run.bag.parent,
+        common,
+        run.work_dir / "console_params.yaml",
+        duration_s=run.duration_s,
+    )
+    process = run.console = start_node(names.CONSOLE, own, console_env(console, env), run.work_dir)
     run.console_url = console.url(port)
     try:  # a console that dies or does not answer is only reported: the run goes on
         run.client.spin_until(
@@ -116,7 +162,7 @@ def start_console(run: Launch, params_path: Path, env: dict[str, str]) -> None:
             f"last log lines:\n{tail(process.log_path)}"
         )
     if console.foxglove_port >= 0:
-        run.say(f"foxglove live: ws://{console.host}:{console.foxglove_port}")
+        run.say(f"foxglove live: ws://{FOXGLOVE_HOST}:{console.foxglove_port} (loopback only)")
     note = " (arm and start the run there)" if console.operator else ""
     run.say(f"console: {run.console_url}{note}")
 
@@ -134,8 +180,25 @@ def await_operator(run: Launch) -> None:
         "the operator to start the run",
     )
     if client.state != names.RUNNING:
+        try:  # the reason comes on /diagnostics, shortly after the state
+            client.spin_until(lambda: client.reason_state == client.state, 2.0, "the reason")
+        except RunError:
+            pass
         raise RunError(f"the run did not start: {client.state} ({client.reason})")
     run.say(f"running ({', '.join(run.nodes)}), started from the console")
+
+
+def report_exit(run: Launch, when: str) -> bool:
+    """Say so if the console process has exited (``when``: "during the run", ...); True then."""
+    from ros_nodes.launcher.processes import tail
+
+    if run.console is None or run.console.returncode is None:
+        return False
+    run.say(
+        f"console: exited with code {run.console.returncode} {when}; the run went on without "
+        f"it; last log lines:\n{tail(run.console.log_path)}"
+    )
+    return True
 
 
 RELAY_TIMEOUT_S = 5.0
@@ -149,6 +212,8 @@ def relayed(run: Launch) -> None:
 
     client = run.client
     if client is None or not client.is_open or run.console is None:
+        return
+    if report_exit(run, "during the run"):
         return
     try:
         client.spin_until(
@@ -176,7 +241,7 @@ def linger(run: Launch) -> None:
         end = time.monotonic() + (linger_s if linger_s is not None else math.inf)
         try:
             while time.monotonic() < end and not run.interrupted:
-                if run.console.returncode is not None:
+                if report_exit(run, "after the run"):
                     break
                 time.sleep(0.2)  # nothing to spin: only waiting for the operator's Ctrl-C
         except KeyboardInterrupt:
