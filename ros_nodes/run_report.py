@@ -269,7 +269,10 @@ def _timing(
         sent = np.asarray(measured["publish"], dtype=np.int64)
     timing = cycle_figures(stamps, period_s, sent, origin_ns)
     setpoint = series.get(topics.PLATFORM_SETPOINT, {"stamp": [], "publish": [], "value": []})
-    timing["setpoints_missing"] = int(stamps.size - len(setpoint["stamp"]))
+    # recorded cycles (measured stamps) with no setpoint of their stamp: never negative (a
+    # lockstep re-send repeats a setpoint's stamp; setpoints after the last state add none)
+    answered = np.isin(stamps, np.asarray(setpoint["stamp"], dtype=np.int64))
+    timing["setpoints_missing"] = int(np.count_nonzero(~answered))
     timing["latency_balance_stamp_to_setpoint_publish"] = None
     if clock == ClockMode.REALTIME and setpoint["stamp"] and setpoint["publish"][0] is not None:
         latency = (

@@ -328,3 +328,16 @@ def test_an_unknown_final_state_is_said_not_left_empty() -> None:
     summary.update(final_state="", reason="node recorder exited with code 3 during the run")
     first = run_report.format_summary(summary).splitlines()[0]
     assert "ended  (" not in first and "never heard from the supervisor" in first, first
+
+
+def test_setpoints_missing_counts_cycles_without_their_setpoint_never_negative() -> None:
+    """More setpoints than states (a lockstep re-send repeats a stamp; setpoints after the
+    last recorded state) once printed "-299 recorded cycles without their setpoint"; the count
+    is of recorded cycles whose stamp has no setpoint: here ticks 0-4 of 100."""
+    stamps = [k * MS for k in range(100)]
+    setpoints = (
+        [k * MS for k in range(5, 100)] + [50 * MS] * 300 + [k * MS for k in range(100, 400)]
+    )
+    run = {topics.PLATFORM_MEASURED: _entry(stamps), topics.PLATFORM_SETPOINT: _entry(setpoints)}
+    summary, _ = run_report.summarize(run, PERIOD_S, "lockstep", None)
+    assert summary["setpoints_missing"] == 5

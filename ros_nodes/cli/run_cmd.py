@@ -119,12 +119,25 @@ def _add_console_arguments(parser: argparse.ArgumentParser) -> None:
         "--console-port", type=int, default=8080, metavar="PORT", help="TCP port (0: any free)"
     )
     console.add_argument(
-        "--console-token", default="", metavar="TOKEN", help="token every command must carry"
+        "--console-token-file",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="file whose first line is the token every command must carry (or the environment "
+        "variable HYBRID_TUNNEL_CONSOLE_TOKEN; never on the command line, where ps shows it)",
     )
     console.add_argument(
         "--console-allow-remote",
         action="store_true",
-        help="allow a bind beyond loopback (needs --console-token)",
+        help="allow a bind beyond loopback (needs a token of at least 16 characters)",
+    )
+    console.add_argument(
+        "--console-allow-host",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="a Host name the page may be reached by besides loopback and the bind address "
+        "(repeatable; other Hosts are refused against DNS rebinding)",
     )
     console.add_argument(
         "--console-linger",
@@ -161,13 +174,15 @@ def _console_options(args: argparse.Namespace) -> ConsoleOptions | None:
     if not (args.console or args.foxglove):
         return None
     from ros_nodes.console.launch import ConsoleOptions
-    from ros_nodes.console.server import check_bind
+    from ros_nodes.console.server import check_bind, read_token
 
-    check_bind(args.console_host, args.console_token or None, args.console_allow_remote)
+    token = read_token(path=args.console_token_file)
+    check_bind(args.console_host, token or None, args.console_allow_remote)
     return ConsoleOptions(
         host=args.console_host,
         port=args.console_port,
-        token=args.console_token,
+        token=token,
+        hosts=tuple(args.console_allow_host),
         allow_remote=args.console_allow_remote,
         linger_s=args.console_linger if args.console else 0.0,
         operator=args.console,

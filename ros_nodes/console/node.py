@@ -44,8 +44,6 @@ HEARTBEAT_S = 4 * base.DIAGNOSTICS_PERIOD_S
 ``DIAGNOSTICS_PERIOD_S``)."""
 _DATA_STATES = (names.RUNNING,)
 """States in which balance samples are expected (else their silence is no alarm)."""
-_NOT_PARAMETERS = ("token",)
-"""Options never declared as ROS parameters (``ros2 param get`` would show the token)."""
 _SERVING = "fixed at start-up: the page is served from it; restart the console to change it"
 
 
@@ -56,9 +54,8 @@ class Console(Node):
         super().__init__(node_name, **kwargs)
         self.tunables = Tunables(self)
         self.clock_mode = base.declare_node_options(self.tunables).clock_mode
-        options = self.tunables.declare(
-            "", ConsoleOptions(), read_only=_SERVING, exclude=_NOT_PARAMETERS
-        )
+        # the token is not an option (ros2 param get would show it): read_token, below
+        options = self.tunables.declare("", ConsoleOptions(), read_only=_SERVING)
         self.mode = options.mode
         host, port, token = options.host, options.port, read_token()
         runs_dir, rate_hz = options.runs_dir, options.update_rate_hz

@@ -110,7 +110,6 @@ class ConsoleOptions(Validated):
     mode: RunMode = param(RunMode.FEEDBACK, description="run mode")
     host: str = param("127.0.0.1", description="address the page binds")
     port: int = param(8080, description="TCP port of the page (0: any free port)", ge=0)
-    token: str = param("", description="token every command must carry (needed off loopback)")
     allow_remote: bool = param(False, description="allow a bind beyond loopback (with token)")
     runs_dir: str = param("runs", description="directory of earlier runs listed by the page")
     update_rate_hz: float = param(
