@@ -55,13 +55,19 @@ class AeroConfig(Validated):
         description="circulatory lift slope: 2 pi (thin aerofoil) or the Helmbold finite-span "
         "value of aspect_ratio",
     )
+    lift_slope_factor: float = param(
+        1.0,
+        description="factor on the lift slope chosen by lift_slope (a value identified on the "
+        "rig, hybrid-tunnel specimen identify)",
+        gt=0,
+    )
     aspect_ratio: float = param(7.5, description="wing aspect ratio (Table 3.7)", gt=0)
     n_strips: int = param(15, description="aerodynamic strips along the half span", ge=1, le=200)
 
     def lift_slope_per_rad(self) -> float:
         if self.lift_slope == "two_pi":
-            return 2 * math.pi
-        return helmbold_lift_slope(self.aspect_ratio)
+            return 2 * math.pi * self.lift_slope_factor
+        return helmbold_lift_slope(self.aspect_ratio) * self.lift_slope_factor
 
 
 @dataclass(frozen=True)

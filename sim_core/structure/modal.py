@@ -55,8 +55,20 @@ def modal_analysis(model: BeamModel, n_modes: int) -> Modes:
         raise ModelError(f"n_modes = {n_modes}: expected between 1 and {n_free} for this mesh")
     k, m = model.k_free, model.m_free
     eigenvalues, vectors = scipy.linalg.eigh(k, m, subset_by_index=[0, n_modes - 1])
+    return modes_of(model, eigenvalues, vectors)
+
+
+def modes_of(
+    model: BeamModel, eigenvalues: NDArray[np.float64], vectors: NDArray[np.float64]
+) -> Modes:
+    """The :class:`Modes` of eigenpairs of ``model`` (``vectors``: (n_free, n_modes), mass-
+    normalised against ``model.m_free``), kinds and signs as :func:`modal_analysis` gives them:
+    for eigenpairs solved another way (a reduced basis, :mod:`sim_core.studies.specimen_model`)."""
     if np.any(eigenvalues <= 0):
         raise ModelError("non-positive eigenvalue: the beam is not restrained (check the root)")
+    vectors = np.array(vectors, dtype=np.float64)
+    n_free, n_modes = vectors.shape
+    m = model.m_free
     shapes_full = expand(model, vectors.T)
     fractions = np.zeros((n_modes, len(MODE_KINDS)))
     for i in range(n_modes):
