@@ -2,7 +2,7 @@
 
 Exit codes: 0 success; 1 a run failed or ended in fault; 2 bad configuration or option;
 3 bad data file; 4 model cannot be built or solved; 5 a measured record refused (platform
-identify); 6 a run ended by an e-stop (estopped); 130 interrupted (Ctrl-C).
+identify, specimen identify); 6 a run ended by an e-stop (estopped); 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ from sim_core import __version__
 from sim_core.errors import HybridTunnelError
 
 EPILOG = """exit codes: 0 ok; 1 run failed or ended in fault; 2 bad configuration or option;
-3 bad data file; 4 model cannot be built or solved; 5 record refused (platform identify);
-6 run ended by an e-stop; 130 interrupted"""
+3 bad data file; 4 model cannot be built or solved; 5 record refused (platform or specimen
+identify); 6 run ended by an e-stop; 130 interrupted"""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
         replay_cmd,
         run_cmd,
         simulate_cmd,
+        specimen_cmd,
     )
 
     parser = argparse.ArgumentParser(
@@ -62,6 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     replay_cmd.register(sub)
     bags_cmd.register(sub)
     platform_cmd.register(sub)
+    specimen_cmd.register(sub)
     return parser
 
 

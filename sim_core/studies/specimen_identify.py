@@ -35,11 +35,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import uniform_filter1d
 from scipy.optimize import least_squares
 
 from sim_core.config.run_config import RunConfig, with_changes
@@ -68,6 +69,8 @@ ComplexArray = NDArray[np.complex128]
 
 MODEL_FLOOR = 0.01
 """Relative error of a line below which the fit does not weigh it more (module docstring)."""
+POOLED_LINES = 5
+"""Neighbouring lines whose scatter is pooled into one noise estimate (:func:`_weights`)."""
 NAMED_SLOPE_TOLERANCE = 0.02
 """An identified lift slope within this of 2 pi or the finite-span value is written as it."""
 STRUCTURE = ("bending", "torsion", "mass", "damping_ratio")
@@ -104,6 +107,8 @@ class StepFit:
     """Reduced chi-square of the fit."""
     fit_error: dict[str, float]
     """Per "axis->load": ``rms|G - H| / rms|H|``."""
+    channel_chi2: dict[str, float]
+    """Per "axis->load": the mean squared weighted residual (per real component)."""
     measured: MeasuredResponse
     fitted: ComplexArray
     """(2, n_lines, 3) the fitted model's response."""
@@ -125,12 +130,16 @@ class SpecimenFit:
     lift_slope: str
     lift_slope_factor: float
     """What the corrected config's ``aero`` takes (the named slope and its factor)."""
-    notes: tuple[str, ...] = field(default=())
 
 
 def _weights(measured: MeasuredResponse) -> FloatArray:
+    """``1 / sqrt(sigma^2 + (epsilon |H|)^2)``, the variance pooled over :data:`POOLED_LINES`
+    neighbouring lines: a few periods' scatter is itself noisy (6 degrees of freedom from 4
+    periods), and weights that follow the noise of the data they weigh bias the fit (a
+    torsion factor 2 % low from 4 periods, 0.5 % from 8; pooled 5 lines, ...)."""
     h = measured.response
-    return 1.0 / np.sqrt(measured.noise**2 + (MODEL_FLOOR * np.abs(h)) ** 2 + 1e-300)
+    variance = uniform_filter1d(measured.noise**2, POOLED_LINES, axis=1, mode="nearest")
+    return 1.0 / np.sqrt(variance + (MODEL_FLOOR * np.abs(h)) ** 2 + 1e-300)
 
 
 def _residual(g: ComplexArray, measured: MeasuredResponse, weight: FloatArray) -> FloatArray:
@@ -138,14 +147,20 @@ def _residual(g: ComplexArray, measured: MeasuredResponse, weight: FloatArray) -
     return np.concatenate([e.real, e.imag])
 
 
-def _fit_errors(g: ComplexArray, h: ComplexArray) -> dict[str, float]:
-    out = {}
+def _fit_errors(
+    g: ComplexArray, measured: MeasuredResponse
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Per "axis->load": the relative residual and the reduced chi-square."""
+    h, weight = measured.response, _weights(measured)
+    errors, chi2 = {}, {}
     for axis, name in enumerate(("heave", "pitch")):
         for load_index, load in enumerate(LOADS):
             e = g[axis, :, load_index] - h[axis, :, load_index]
             ref = np.sqrt(np.mean(np.abs(h[axis, :, load_index]) ** 2))
-            out[f"{name}->{load}"] = float(np.sqrt(np.mean(np.abs(e) ** 2)) / ref)
-    return out
+            key = f"{name}->{load}"
+            errors[key] = float(np.sqrt(np.mean(np.abs(e) ** 2)) / ref)
+            chi2[key] = float(np.mean(np.abs(e * weight[axis, :, load_index]) ** 2) / 2)
+    return errors, chi2
 
 
 def _check_principal_snr(measured: MeasuredResponse, min_snr: float, wind: str) -> None:
@@ -196,13 +211,14 @@ def _least_squares(
 
 
 def _refuse_unsure(step: StepFit, limits: Limits, wind: str) -> None:
-    if step.chi2 > limits.max_chi2:
-        worst = max(step.fit_error, key=lambda k: step.fit_error[k])
+    worst = max(step.channel_chi2, key=lambda k: step.channel_chi2[k])
+    chi2 = max(step.chi2, step.channel_chi2[worst])
+    if chi2 > limits.max_chi2:
         raise RecordError(
             f"{wind}: the model's wing does not describe the measured response (reduced "
-            f"chi-square {step.chi2:.2f} > {limits.max_chi2:g}; worst {worst}, residual "
-            f"{100 * step.fit_error[worst]:.1f} %): a wing unlike its beam, a nonlinearity or a "
-            "disturbed record; see the FRF plot"
+            f"chi-square {chi2:.2f} > {limits.max_chi2:g} in {worst}, residual "
+            f"{100 * step.fit_error[worst]:.1f} %): a wing unlike its beam, a miscalibrated "
+            "balance, a nonlinearity or a disturbed record; see the FRF plot"
         )
     for name, value, std in zip(step.names, step.values, step.std, strict=True):
         allowed = limits.max_uncertainty * (5 if name == "damping_ratio" else 1)
@@ -235,13 +251,12 @@ def fit_wind_off(
         tuple(float(v) for v in x),
         tuple(float(s) for s in std),
         chi2,
-        _fit_errors(fitted, measured.response),
+        *_fit_errors(fitted, measured),
         measured,
         fitted,
         model,
         nfev,
     )
-    _refuse_unsure(step, limits, "wind off")
     return step
 
 
@@ -269,13 +284,12 @@ def fit_wind_on(
         (float(x[0]),),
         (float(std[0]),),
         chi2,
-        _fit_errors(fitted, measured.response),
+        *_fit_errors(fitted, measured),
         measured,
         fitted,
         model,
         nfev,
     )
-    _refuse_unsure(step, limits, "wind on")
     return step
 
 
@@ -299,7 +313,9 @@ def identify_specimen(
     wing: ParametricWing | None = None,
 ) -> SpecimenFit:
     """The identified wing from the pre-test records (module docstring); ``config`` is what the
-    model believes (its ``wing``, ``aero``, ``structure``, ``flight``, ``balance``)."""
+    model believes (its ``wing``, ``aero``, ``structure``, ``flight``, ``balance``). A record
+    that cannot be analysed is refused here; a fit that cannot be trusted by :func:`check_fit`.
+    ``wind_on`` None: the wind-off step alone (the lift slope stays the model's)."""
     envelope: tuple[AxisLimits, AxisLimits] = config.platform.limits()
     if wind_off.wind_on:
         raise RecordError(
@@ -324,6 +340,14 @@ def identify_specimen(
     name, named_factor = named_lift_slope(config, factor)
     parameters = dataclasses.replace(structure, lift_slope_factor=factor)
     return SpecimenFit(parameters, off, on, name, named_factor)
+
+
+def check_fit(fit: SpecimenFit, limits: Limits = Limits()) -> None:
+    """Refuse a fit that does not describe its record or leaves a parameter undetermined
+    (:class:`RecordError`, module docstring)."""
+    _refuse_unsure(fit.wind_off, limits, "wind off")
+    if fit.wind_on is not None:
+        _refuse_unsure(fit.wind_on, limits, "wind on")
 
 
 def corrected_wing(config: RunConfig, fit: SpecimenFit) -> BeamConfig:

@@ -18,6 +18,7 @@ their mean is the measured response ``H`` and their scatter its standard error `
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,7 +29,7 @@ from sim_core.errors import RecordError
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.platform import AxisLimits, Platform
 from sim_core.loop.tick import AXES
-from sim_core.model.assembly import WRENCH
+from sim_core.model.assembly import WRENCH, build_parts
 from sim_core.studies.identify import MIN_SNR, Record, check_record, record_offline
 from sim_core.studies.multisine import AxisSegment, Excitation
 from sim_core.studies.specimen_model import LOADS, still_air
@@ -36,6 +37,7 @@ from sim_core.studies.specimen_model import LOADS, still_air
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 
+MAX_SETTLE_PERIODS = 20
 LOAD_COLUMNS = tuple(WRENCH.index(name) for name in LOADS)
 """Columns of :data:`LOADS` in the balance wrench ``[Fx, Fy, Fz, Mx, My, Mz]``."""
 
@@ -77,6 +79,18 @@ class MeasuredResponse:
 def pretest_config(config: RunConfig) -> RunConfig:
     """``config`` without its gust: nothing but the platform moves the wing in the pre-test."""
     return with_changes(config, gust={"kind": "one_minus_cosine", "amplitude_m_s": 0.0})
+
+
+def settle_periods(config: RunConfig, f_min_hz: float, decays: float = 5.0) -> int:
+    """Periods of ``1 / f_min_hz`` before the analysed ones for the wind-off transient of the
+    model's first mode (``1 / (zeta omega_1)``) to decay ``decays`` times (e^-5: 0.7 %), at most
+    20: the raised-cosine fade-in leaves the lightly damped wing ringing."""
+    parts = build_parts(config)
+    omega = 2 * math.pi * float(parts.modes.frequencies_hz[0])
+    zeta = config.structure.damping_ratio
+    if zeta <= 0:
+        return MAX_SETTLE_PERIODS
+    return min(MAX_SETTLE_PERIODS, max(1, math.ceil(decays * f_min_hz / (zeta * omega))))
 
 
 def record_pretest(config: RunConfig, excitation: Excitation, *, wind_on: bool) -> LoadRecord:
