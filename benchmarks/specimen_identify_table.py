@@ -40,52 +40,47 @@ def _error(config) -> tuple[float, str]:  # type: ignore[no-untyped-def]
     return error, "fault" if summary["fault"] or summary["guard_fault"] else "stable"
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--preset", default="servo_hydraulic")
-    parser.add_argument("--periods", type=int, default=ExcitationConfig().n_periods)
-    parser.add_argument("--f-max", type=float, default=50.0)
-    args = parser.parse_args()
-    base = dataclasses.replace(load_run_config(), platform=PlatformConfig.preset(args.preset))
-    rows = []
-    for name, specimen in CASES.items():
-        config = with_changes(base, specimen=specimen)
-        excitation_config = ExcitationConfig(
-            f_max_hz=args.f_max,
-            n_periods=args.periods,
-            n_settle_periods=settle_periods(config, ExcitationConfig().f_min_hz),
-        )
-        excitation = design_excitation(
-            excitation_config, config.platform.limits(), config.loop.period_s
-        )
-        start = time.perf_counter()
-        off = record_pretest(config, excitation, wind_on=False)
-        on = record_pretest(config, excitation, wind_on=True)
-        fit = identify_specimen(config, off, on, excitation)
-        check_fit(fit)
-        seconds = time.perf_counter() - start
-        before, before_state = _error(config)
-        corrected = corrected_config(config, fit)
-        after, after_state = _error(corrected)
-        p = fit.parameters
-        true_slope = specimen_config(config).aero.lift_slope_per_rad()
-        row = {
-            "case": name,
-            "before": before,
-            "before_state": before_state,
-            "after": after,
-            "after_state": after_state,
-            "bending": (p.bending, fit.wind_off.std[0], config.specimen.bending_stiffness_factor),
-            "torsion": (p.torsion, fit.wind_off.std[1], config.specimen.torsion_stiffness_factor),
-            "mass": (p.mass, fit.wind_off.std[2], config.specimen.mass_factor),
-            "damping": (p.damping_ratio, fit.wind_off.std[3], config.structure.damping_ratio),
-            "lift_slope_per_rad": (corrected.aero.lift_slope_per_rad(), true_slope),
-            "lift_slope_written": fit.lift_slope,
-            "record_s": 2 * excitation.n_ticks * excitation.period_s,
-            "identify_wall_s": seconds,
-        }
-        rows.append(row)
-        print(json.dumps(row), flush=True)
+def _case(base, specimen: dict, args: argparse.Namespace) -> dict:  # type: ignore[no-untyped-def]
+    """One specimen: identified from its records, run before and after the correction."""
+    config = with_changes(base, specimen=specimen)
+    excitation_config = ExcitationConfig(
+        f_max_hz=args.f_max,
+        n_periods=args.periods,
+        n_settle_periods=settle_periods(config, ExcitationConfig().f_min_hz),
+    )
+    excitation = design_excitation(
+        excitation_config, config.platform.limits(), config.loop.period_s
+    )
+    start = time.perf_counter()
+    off = record_pretest(config, excitation, wind_on=False)
+    on = record_pretest(config, excitation, wind_on=True)
+    fit = identify_specimen(config, off, on, excitation)
+    check_fit(fit)
+    seconds = time.perf_counter() - start
+    before, before_state = _error(config)
+    corrected = corrected_config(config, fit)
+    after, after_state = _error(corrected)
+    p, std = fit.parameters, fit.wind_off.std
+    return {
+        "before": before,
+        "before_state": before_state,
+        "after": after,
+        "after_state": after_state,
+        "bending": (p.bending, std[0], config.specimen.bending_stiffness_factor),
+        "torsion": (p.torsion, std[1], config.specimen.torsion_stiffness_factor),
+        "mass": (p.mass, std[2], config.specimen.mass_factor),
+        "damping": (p.damping_ratio, std[3], config.structure.damping_ratio),
+        "lift_slope_per_rad": (
+            corrected.aero.lift_slope_per_rad(),
+            specimen_config(config).aero.lift_slope_per_rad(),
+        ),
+        "lift_slope_written": fit.lift_slope,
+        "record_s": 2 * excitation.n_ticks * excitation.period_s,
+        "identify_wall_s": seconds,
+    }
+
+
+def _print_table(rows: list[dict]) -> None:
     print()
     print("| specimen | before | after | bending | torsion | mass | damping | lift slope [1/rad] |")
     print("|---|---|---|---|---|---|---|---|")
@@ -96,14 +91,27 @@ def main() -> None:
             return f"{value:.{digits}f} +- {std:.{digits}f} ({true:g})"
 
         slope, true_slope = r["lift_slope_per_rad"]
-        before = f"{100 * r['before']:.1f} %" + (
-            " (unstable)" if r["before_state"] != "stable" else ""
-        )
+        unstable = " (unstable)" if r["before_state"] != "stable" else ""
         print(
-            f"| {r['case']} | {before} | {100 * r['after']:.2f} % | {cell('bending')} | "
-            f"{cell('torsion')} | {cell('mass')} | {cell('damping', digits=4)} | "
-            f"{slope:.3f} ({true_slope:.3f}) |"
+            f"| {r['case']} | {100 * r['before']:.1f} %{unstable} | {100 * r['after']:.2f} % | "
+            f"{cell('bending')} | {cell('torsion')} | {cell('mass')} | "
+            f"{cell('damping', digits=4)} | {slope:.3f} ({true_slope:.3f}) |"
         )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--preset", default="servo_hydraulic")
+    parser.add_argument("--periods", type=int, default=ExcitationConfig().n_periods)
+    parser.add_argument("--f-max", type=float, default=50.0)
+    args = parser.parse_args()
+    base = dataclasses.replace(load_run_config(), platform=PlatformConfig.preset(args.preset))
+    rows = []
+    for name, specimen in CASES.items():
+        row = {"case": name, **_case(base, specimen, args)}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    _print_table(rows)
 
 
 if __name__ == "__main__":

@@ -132,7 +132,7 @@ def test_identified_factors_are_the_specimens(case: str, identified: dict) -> No
     specimen = config.specimen
     p = fit.parameters
     assert p.bending == pytest.approx(specimen.bending_stiffness_factor, rel=0.01)
-    assert p.torsion == pytest.approx(specimen.torsion_stiffness_factor, rel=0.03)
+    assert p.torsion == pytest.approx(specimen.torsion_stiffness_factor, rel=0.015)
     assert p.mass == pytest.approx(specimen.mass_factor, rel=0.01)
     assert p.damping_ratio == pytest.approx(config.structure.damping_ratio, rel=0.05)
     true_slope = specimen_config(config).aero.lift_slope_per_rad()

@@ -189,28 +189,15 @@ def _write_response_csv(path: Path, fit: SpecimenFit) -> Path:
     return path
 
 
-def run(args: argparse.Namespace) -> int:
-    config = _config(args)
-    excitation = _excitation(args, config)
-    out = output_dir(args.out)
-    limits = Limits(max_chi2=args.max_chi2, max_uncertainty=args.max_uncertainty)
-    wind_off = record_pretest(config, excitation, wind_on=False)
-    wind_on = None if args.wind_off_only else record_pretest(config, excitation, wind_on=True)
-    fit = identify_specimen(config, wind_off, wind_on, excitation, limits=limits)
-    corrected = corrected_config(config, fit)
-    duration_s = excitation.n_ticks * excitation.period_s
-    files = [str(_write_response_csv(out / "frequency_response.csv", fit))]
-    if not args.no_plots:
-        from ros_nodes.cli.specimen_plots import write_frf_plot
-
-        for step in (fit.wind_off, fit.wind_on):
-            if step is not None:
-                files.append(str(write_frf_plot(step, out)))
-    summary: dict[str, Any] = {
+def _summary(
+    config: RunConfig, excitation: Excitation, fit: SpecimenFit, corrected: RunConfig
+) -> dict[str, Any]:
+    """identify.json: what was identified, how well, and the modes before and after."""
+    return {
         "kind": "specimen_identify",
         "where": "offline",
-        "record_s": duration_s,
-        "records": 1 if wind_on is None else 2,
+        "record_s": excitation.n_ticks * excitation.period_s,
+        "records": 1 if fit.wind_on is None else 2,
         "excitation": to_mapping(excitation.config),
         "frequencies_hz": excitation.frequencies_hz.tolist(),
         "parameters": _parameters(fit),
@@ -229,8 +216,12 @@ def run(args: argparse.Namespace) -> int:
             "lift_slope_per_rad": specimen_config(config).aero.lift_slope_per_rad(),
         },
     }
-    files.append(str(write_json(out / "identify.json", summary)))
-    check_fit(fit, limits)  # refused: the figures are written, the corrected model is not
+
+
+def _write_corrected(
+    out: Path, config: RunConfig, fit: SpecimenFit, corrected: RunConfig
+) -> list[str]:
+    """wing.yaml and corrected_run.yaml (only for an accepted fit)."""
     wing_path = out / "wing.yaml"
     p = fit.parameters
     write_beam_yaml(
@@ -241,7 +232,6 @@ def run(args: argparse.Namespace) -> int:
         f"its modal damping {p.damping_ratio:.4f} and lift slope {fit.lift_slope} x "
         f"{fit.lift_slope_factor:.4f} are in corrected_run.yaml (structure, aero)",
     )
-    files.append(str(wing_path))
     run_path = out / "corrected_run.yaml"
     run_path.write_text(
         "# the run config with the model corrected by hybrid-tunnel specimen identify; the\n"
@@ -249,7 +239,29 @@ def run(args: argparse.Namespace) -> int:
         + run_config_text(corrected),
         encoding="utf-8",
     )
-    files.append(str(run_path))
+    return [str(wing_path), str(run_path)]
+
+
+def run(args: argparse.Namespace) -> int:
+    config = _config(args)
+    excitation = _excitation(args, config)
+    out = output_dir(args.out)
+    limits = Limits(max_chi2=args.max_chi2, max_uncertainty=args.max_uncertainty)
+    wind_off = record_pretest(config, excitation, wind_on=False)
+    wind_on = None if args.wind_off_only else record_pretest(config, excitation, wind_on=True)
+    fit = identify_specimen(config, wind_off, wind_on, excitation, limits=limits)
+    corrected = corrected_config(config, fit)
+    files = [str(_write_response_csv(out / "frequency_response.csv", fit))]
+    if not args.no_plots:
+        from ros_nodes.cli.specimen_plots import write_frf_plot
+
+        for step in (fit.wind_off, fit.wind_on):
+            if step is not None:
+                files.append(str(write_frf_plot(step, out)))
+    summary = _summary(config, excitation, fit, corrected)
+    files.append(str(write_json(out / "identify.json", summary)))
+    check_fit(fit, limits)  # refused: the figures are written, the corrected model is not
+    files += _write_corrected(out, config, fit, corrected)
     summary["files"] = files
     if args.json:
         print(json.dumps(summary, indent=2))

@@ -235,12 +235,15 @@ def fit_wind_off(
 ) -> StepFit:
     """Step 1 (module docstring): bending, torsion, mass factors and the damping ratio."""
     _check_principal_snr(measured, limits.min_snr, "wind off")
-    f = measured.frequencies_hz
+    f, ratios = measured.frequencies_hz, measured.motion_ratios
     config = wing.config
 
     def evaluate(x: FloatArray) -> ComplexArray:
         p = WingParameters(float(x[0]), float(x[1]), float(x[2]), float(x[3]))
-        return wing_response(wing.parts(p, wind_on=False), f, config.balance, config.loop.period_s)
+        parts = wing.parts(p, wind_on=False)
+        return wing_response(
+            parts, f, balance=config.balance, period_s=config.loop.period_s, motion=ratios
+        )
 
     x0 = [1.0, 1.0, 1.0, config.structure.damping_ratio]
     model = evaluate(np.array(x0))
@@ -268,15 +271,23 @@ def fit_wind_on(
 ) -> StepFit:
     """Step 2 (module docstring): the lift slope factor, the beam at ``structure``."""
     _check_principal_snr(measured, limits.min_snr, "wind on")
-    f = measured.frequencies_hz
+    f, ratios = measured.frequencies_hz, measured.motion_ratios
     config = wing.config
 
     def evaluate(x: FloatArray) -> ComplexArray:
         p = dataclasses.replace(structure, lift_slope_factor=float(x[0]))
-        return wing_response(wing.parts(p), f, config.balance, config.loop.period_s)
+        return wing_response(
+            wing.parts(p), f, balance=config.balance, period_s=config.loop.period_s, motion=ratios
+        )
 
     names = ("lift_slope_factor",)
-    model = wing_response(wing.parts(WingParameters()), f, config.balance, config.loop.period_s)
+    model = wing_response(
+        wing.parts(WingParameters()),
+        f,
+        balance=config.balance,
+        period_s=config.loop.period_s,
+        motion=ratios,
+    )
     x, std, chi2, fitted, nfev = _least_squares(evaluate, [1.0], names, measured)
     step = StepFit(
         True,

@@ -191,20 +191,29 @@ def load_response(
     model: StateSpace,
     f_hz: FloatArray,
     axis: int,
+    *,
     balance: BalanceConfig | None = None,
     period_s: float | None = None,
+    motion: ComplexArray | None = None,
 ) -> ComplexArray:
     """(n_lines, 3): the continuous platform-mounted wing's :data:`LOADS` per unit position of
     ``axis`` (0 heave in m, 1 pitch in rad) at ``f_hz``, with the balance's low-pass (module
-    docstring; ``period_s`` the loop period it runs at)."""
+    docstring; ``period_s`` the loop period it runs at). ``motion`` (n_lines, 2): the velocity
+    and acceleration per unit position the wing is driven with (default ``j omega`` and
+    ``-omega^2``; a record's own measured ratios, :class:`MeasuredResponse.motion_ratios`)."""
     s = 2j * np.pi * np.asarray(f_hz, dtype=float)
+    rate_ratio, acc_ratio = (s, s**2) if motion is None else (motion[:, 0], motion[:, 1])
     b, d = model.b, model.d
     pos, rate, acc = (
         model.input_index([names[axis]])[0] for names in (MOTION, RATES, ACCELERATIONS)
     )
     rows = model.output_index(LOADS)
-    b_u = b[:, pos][None, :] + s[:, None] * b[:, rate] + (s**2)[:, None] * b[:, acc]
-    d_u = d[rows, pos][None, :] + s[:, None] * d[rows, rate] + (s**2)[:, None] * d[rows, acc]
+    b_u = b[:, pos][None, :] + rate_ratio[:, None] * b[:, rate] + acc_ratio[:, None] * b[:, acc]
+    d_u = (
+        d[rows, pos][None, :]
+        + rate_ratio[:, None] * d[rows, rate]
+        + acc_ratio[:, None] * d[rows, acc]
+    )
     n = model.a.shape[0]
     lhs = s[:, None, None] * np.eye(n)[None] - model.a[None]
     x = np.linalg.solve(lhs, b_u[..., None])[..., 0]
@@ -220,9 +229,24 @@ def load_response(
 def wing_response(
     parts: Parts,
     f_hz: FloatArray,
+    *,
     balance: BalanceConfig | None = None,
     period_s: float | None = None,
+    motion: ComplexArray | None = None,
 ) -> ComplexArray:
-    """(2, n_lines, 3): :func:`load_response` of both axes of ``parts``' platform-mounted wing."""
+    """(2, n_lines, 3): :func:`load_response` of both axes of ``parts``' platform-mounted wing
+    (``motion`` (2, n_lines, 2): each axis's velocity and acceleration per unit position)."""
     model = platform_wing(parts)
-    return np.stack([load_response(model, f_hz, axis, balance, period_s) for axis in (0, 1)])
+    return np.stack(
+        [
+            load_response(
+                model,
+                f_hz,
+                axis,
+                balance=balance,
+                period_s=period_s,
+                motion=None if motion is None else motion[axis],
+            )
+            for axis in (0, 1)
+        ]
+    )

@@ -69,6 +69,11 @@ class MeasuredResponse:
     """(2, n_lines, 3): standard error of ``response``."""
     motion: ComplexArray
     """(2, n_lines): the mean measured position line amplitudes of each axis."""
+    motion_ratios: ComplexArray
+    """(2, n_lines, 2): per axis the measured velocity and acceleration over the measured
+    position at each line, ``j omega`` and ``-omega^2`` for a consistent state (the wing is
+    driven by all three; a simulated platform's acceleration may differ from its position's by
+    a fraction of a per cent)."""
 
     def snr(self) -> FloatArray:
         """(2, 3): median ``|H| / sigma`` per axis and load."""
@@ -134,9 +139,9 @@ def measured_response(
 ) -> MeasuredResponse:
     """The measured response of the root loads to each axis (module docstring), refusing an
     axis that did not move or loads that do not stand above their noise."""
-    responses, noises, motions = [], [], []
+    responses, noises, motions, ratios = [], [], [], []
     for segment in excitation.segments:
-        h, sigma, x = _segment_response(record, segment)
+        h, sigma, x, ratio = _segment_response(record, segment)
         name = AXES[segment.axis]
         snr = np.median(np.abs(h) / np.maximum(sigma, 1e-300), axis=0)
         for load, value in zip(LOADS, snr, strict=True):
@@ -149,24 +154,31 @@ def measured_response(
         responses.append(h)
         noises.append(sigma)
         motions.append(x)
+        ratios.append(ratio)
     return MeasuredResponse(
-        excitation.frequencies_hz, np.stack(responses), np.stack(noises), np.stack(motions)
+        excitation.frequencies_hz,
+        np.stack(responses),
+        np.stack(noises),
+        np.stack(motions),
+        np.stack(ratios),
     )
 
 
 def _segment_response(
     record: LoadRecord, segment: AxisSegment
-) -> tuple[ComplexArray, FloatArray, ComplexArray]:
+) -> tuple[ComplexArray, FloatArray, ComplexArray, ComplexArray]:
     n, p = segment.samples_per_period, segment.n_periods
     a = segment.analysed_start
-    position = record.motion.measured[a : a + n * p, 0, segment.axis].reshape(p, n)
-    loads = record.wrench[a : a + n * p][:, LOAD_COLUMNS].T.reshape(len(LOADS), p, n)
-    x = np.fft.rfft(position, axis=1)[:, segment.line_bins]
+    state = record.motion.measured[a : a + n * p, :, segment.axis]  # (n p, 3): x, v, a
+    motion = np.fft.rfft(state.T.reshape(3, p, n), axis=2)[:, :, segment.line_bins]
+    x = motion[0]
     if np.any(np.abs(x) == 0):
         raise RecordError(f"{AXES[segment.axis]}: the platform did not move at the excited lines")
+    loads = record.wrench[a : a + n * p][:, LOAD_COLUMNS].T.reshape(len(LOADS), p, n)
     w = np.fft.rfft(loads, axis=2)[:, :, segment.line_bins]
     per_period = w / x[None]
     mean = per_period.mean(axis=1)
     variance = np.sum(np.abs(per_period - mean[:, None]) ** 2, axis=1) / (p - 1)
     sigma = np.sqrt(variance / p)
-    return mean.T, sigma.T, x.mean(axis=0)
+    ratios = (motion[1:].sum(axis=1) / x.sum(axis=0)).T  # (n_lines, 2): V / X, A / X
+    return mean.T, sigma.T, x.mean(axis=0), ratios
