@@ -268,6 +268,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         for line in _lines(fit):
             print(line)
+        for wind, modes in summary["modes"].items():
+            for who in ("model", "updated", "simulated_specimen"):
+                text = ", ".join(
+                    f"{m['frequency_hz']:.2f} Hz ({100 * m['damping_ratio']:.1f} %)"
+                    for m in modes[who]
+                )
+                print(f"modes {wind.replace('_', ' ')}, {who.replace('_', ' ')}: {text}")
         print("wrote " + ", ".join(files))
     return 0
 
