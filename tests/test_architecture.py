@@ -46,11 +46,13 @@ def _imports(path: Path, modules: dict[str, Path]) -> Iterator[str]:
         if isinstance(node, ast.Import):
             yield from (alias.name for alias in node.names if alias.name in modules)
         elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
-            if node.module in modules:
+            submodules = [f"{node.module}.{a.name}" for a in node.names]
+            found = [name for name in submodules if name in modules]
+            yield from found
+            # names from the module itself (not only its submodules: ``import a.b`` runs
+            # a/__init__ too, and counts as an import of a.b alone)
+            if node.module in modules and len(found) < len(submodules):
                 yield node.module
-            for alias in node.names:
-                if f"{node.module}.{alias.name}" in modules:
-                    yield f"{node.module}.{alias.name}"
 
 
 def _circles(graph: dict[str, set[str]]) -> list[list[str]]:

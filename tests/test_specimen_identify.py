@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from sim_core.loop.platform import PlatformConfig
 
 from ros_nodes.cli.main import main
 from sim_core.config.run_config import (
@@ -28,6 +27,7 @@ from sim_core.config.run_config import (
 )
 from sim_core.errors import RecordError
 from sim_core.hybrid.specimen import scaled_wing, specimen_config
+from sim_core.loop.platform_config import PlatformConfig
 from sim_core.model.assembly import build_parts
 from sim_core.structure.beam_config import load_beam_config
 from sim_core.structure.modal import mass_properties

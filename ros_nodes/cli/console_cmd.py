@@ -61,7 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def console_parameters(args: argparse.Namespace) -> list[str]:
     """The console node's ROS arguments for ``args``."""
-    from ros_nodes.console.launch import WAKE_INTERVAL_S
+    from ros_nodes.launcher.console_phase import WAKE_INTERVAL_S
 
     values = {
         "mode": args.mode,

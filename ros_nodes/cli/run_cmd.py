@@ -19,7 +19,7 @@ from ros_nodes import run_dirs
 from sim_core.run.modes import CLOCK_MODES, RUN_MODES, ClockMode, RunMode
 
 if TYPE_CHECKING:
-    from ros_nodes.console.launch import ConsoleOptions
+    from ros_nodes.launcher.console_phase import ConsoleOptions
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -173,8 +173,8 @@ def _console_options(args: argparse.Namespace) -> ConsoleOptions | None:
     """The console the run serves (``ConsoleOptions``), its bind checked; None without one."""
     if not (args.console or args.foxglove):
         return None
-    from ros_nodes.console.launch import ConsoleOptions
     from ros_nodes.console.server import check_bind, read_token
+    from ros_nodes.launcher.console_phase import ConsoleOptions
 
     token = read_token(path=args.console_token_file)
     check_bind(args.console_host, token or None, args.console_allow_remote)

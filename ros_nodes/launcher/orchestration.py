@@ -11,7 +11,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ros_nodes import names
-from ros_nodes.console import launch as console_launch
+from ros_nodes.launcher import console_phase
 from ros_nodes.launcher.params_file import RunOptions
 from ros_nodes.launcher.phases import Launch
 from sim_core.errors import HybridTunnelError
@@ -62,7 +62,7 @@ def launch(options: RunOptions, printer: Callable[[str], None] = print) -> int:
         from ros_nodes import run_report
 
         summary = run_report.report(run, printer)
-    console_launch.linger(run)
+    console_phase.linger(run)
     if error is not None:
         printer(f"run failed: {error}")
     if bad_exits:

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ros_nodes import names
-from ros_nodes.console.launch import ConsoleOptions
+from ros_nodes.launcher.console_phase import ConsoleOptions
 from sim_core.run.modes import ClockMode, RunMode
 
 WAKE_INTERVALS_S = {names.RECORDER: 0.02, names.SUPERVISOR: 0.005}
@@ -68,7 +68,7 @@ class RunOptions:
     remote_nodes: tuple[str, ...] = ()
     """Distributed run: required nodes started on the peers (the launcher waits for them)."""
     console: ConsoleOptions | None = None
-    """Serve the operator console (:mod:`ros_nodes.console.launch`); with ``operator`` the
+    """Serve the operator console (:mod:`ros_nodes.launcher.console_phase`); with ``operator`` the
     operator arms and starts the run from the page."""
 
 

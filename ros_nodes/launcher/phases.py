@@ -15,7 +15,7 @@ import yaml
 
 from msgs_py import topics
 from ros_nodes import names
-from ros_nodes.console import launch as console_launch
+from ros_nodes.launcher import console_phase
 from ros_nodes.launcher.client import TRANSPORT_VARIABLES, SupervisorClient
 from ros_nodes.launcher.domains import DomainLease, node_environment, reserve_domain_id
 from ros_nodes.launcher.errors import NodeDied, RunError
@@ -165,9 +165,9 @@ class Launch:
                 + ", ".join(client.missing_nodes(self.nodes))
             ) from None
         if options.console is not None:
-            console_launch.start_console(self, params_file, env)
+            console_phase.start_console(self, params_file, env)
         if options.console is not None and options.console.operator:
-            console_launch.await_operator(self)
+            console_phase.await_operator(self)
         else:
             self._arm_and_start(client)
             self.say(f"running ({', '.join(self.nodes)})")
@@ -274,7 +274,7 @@ class Launch:
         except RunError:
             pass
         if self.console is not None:  # before the nodes stop: the page shows the end
-            console_launch.relayed(self)
+            console_phase.relayed(self)
 
     def shutdown(self) -> None:
         """Stop every node (recorder last), release the domain, move the logs into the bag."""

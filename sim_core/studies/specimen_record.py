@@ -27,7 +27,8 @@ from numpy.typing import NDArray
 from sim_core.config.run_config import RunConfig, with_changes
 from sim_core.errors import RecordError
 from sim_core.hybrid.builder import LoopBuilder
-from sim_core.loop.platform import AxisLimits, Platform
+from sim_core.loop.platform_config import AxisLimits
+from sim_core.loop.simulated_platform import Platform
 from sim_core.loop.tick import AXES
 from sim_core.model.assembly import WRENCH, build_parts
 from sim_core.studies.identify import MIN_SNR, Record, check_record, record_offline

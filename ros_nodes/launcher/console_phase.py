@@ -18,12 +18,30 @@ import socket
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import yaml
 
-if TYPE_CHECKING:
-    from ros_nodes.launcher.phases import Launch
+from ros_nodes import names
+from ros_nodes.console.server import HOSTS_ENV, TOKEN_ENV, TOKEN_FILE_ENV
+from ros_nodes.launcher.errors import RunError
+from ros_nodes.launcher.processes import NodeProcess, start_node, stop_nodes, tail
+
+
+class Launch(Protocol):
+    """What the console phase uses of a run (:class:`ros_nodes.launcher.phases.Launch`)."""
+
+    options: Any
+    bag: Path
+    work_dir: Path
+    console: NodeProcess | None
+    console_url: str
+    client: Any
+    nodes: Any
+    interrupted: bool
+
+    def say(self, line: str) -> None: ...
+
 
 NODE_NAME = "console"
 MODULE = "ros_nodes.console.node"
@@ -107,7 +125,6 @@ def console_env(options: ConsoleOptions, env: dict[str, str]) -> dict[str, str]:
     """The console process's environment: ``env`` with the token of ``options`` (else the one
     the launcher's own environment holds, read by the console itself) and its further Host
     names."""
-    from ros_nodes.console.server import HOSTS_ENV, TOKEN_ENV, TOKEN_FILE_ENV
 
     own = dict(env)
     if options.token:
@@ -125,9 +142,6 @@ CONSOLE_START_TIMEOUT_S = 30.0
 
 def start_console(run: Launch, params_path: Path, env: dict[str, str]) -> None:
     """Start the console process of ``run`` (announced once its page answers)."""
-    from ros_nodes import names
-    from ros_nodes.launcher.errors import RunError
-    from ros_nodes.launcher.processes import start_node, tail
 
     console = run.options.console
     assert console is not None and run.client is not None
@@ -169,8 +183,6 @@ def start_console(run: Launch, params_path: Path, env: dict[str, str]) -> None:
 
 def await_operator(run: Launch) -> None:
     """With a console the operator arms and starts the run (the page or the services)."""
-    from ros_nodes import names
-    from ros_nodes.launcher.errors import RunError
 
     client = run.client
     assert client is not None and run.options.console is not None
@@ -190,7 +202,6 @@ def await_operator(run: Launch) -> None:
 
 def report_exit(run: Launch, when: str) -> bool:
     """Say so if the console process has exited (``when``: "during the run", ...); True then."""
-    from ros_nodes.launcher.processes import tail
 
     if run.console is None or run.console.returncode is None:
         return False
@@ -208,7 +219,6 @@ RELAY_TIMEOUT_S = 5.0
 def relayed(run: Launch) -> None:
     """Wait (bounded) until the console has relayed the run's final state to its pages: closed at
     once (``linger_s`` 0), a console that lagged behind the run never showed the end."""
-    from ros_nodes.launcher.errors import RunError
 
     client = run.client
     if client is None or not client.is_open or run.console is None:
@@ -231,7 +241,6 @@ def relayed(run: Launch) -> None:
 
 def linger(run: Launch) -> None:
     """After the report: keep serving the page until Ctrl-C or ``linger_s``, then stop it."""
-    from ros_nodes.launcher.processes import stop_nodes
 
     if run.console is None:
         return
