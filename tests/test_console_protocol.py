@@ -494,8 +494,8 @@ def test_a_remote_bind_accepts_the_environments_token(monkeypatch):
 
 
 def test_the_console_params_file_never_holds_the_token(tmp_path: Path):
-    from ros_nodes.launcher.console_phase import ConsoleOptions, console_env, params_file
     from ros_nodes.console.server import TOKEN_ENV
+    from ros_nodes.launcher.console_phase import ConsoleOptions, console_env, params_file
 
     options = ConsoleOptions(host="0.0.0.0", token=TOKEN, allow_remote=True)
     path = params_file(options, 8080, tmp_path, {"mode": "feedback"}, tmp_path / "p.yaml")
@@ -504,8 +504,8 @@ def test_the_console_params_file_never_holds_the_token(tmp_path: Path):
 
 
 def test_the_console_process_gets_the_further_host_names(tmp_path: Path):
-    from ros_nodes.launcher.console_phase import ConsoleOptions, console_env
     from ros_nodes.console.server import HOSTS_ENV
+    from ros_nodes.launcher.console_phase import ConsoleOptions, console_env
 
     options = ConsoleOptions(hosts=("rig.lab.example",))
     assert console_env(options, {HOSTS_ENV: "a.example"})[HOSTS_ENV] == "a.example,rig.lab.example"
