@@ -3,7 +3,7 @@
 Prints one JSON object:
 
 - ``per_tick_us``: median cost of one ``step`` of each compensation stage (model-side
-  prediction, command stage, adaptive estimator, synchronisation monitor), their sum beside the
+  prediction, command stage, synchronisation monitor), their sum beside the
   goal (under 20 us together), and the bare model kernel the prediction replaces, over
   ``--ticks`` calls with the default config and constant inputs (medians of ``--repeats``
   batches, the batches one continuing run: the gust passes in the first 0.3 s and its
@@ -36,7 +36,6 @@ import numpy as np
 
 from sim_core.config.run_config import load_run_config
 from sim_core.hybrid.builder import LoopBuilder
-from sim_core.loop.compensation.adaptive import AdaptiveEstimator
 from sim_core.loop.compensation.command import CommandCompensator
 from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.loop.compensation.prediction import PredictiveModel
@@ -76,12 +75,10 @@ def per_tick(ticks: int, repeats: int) -> dict[str, dict[str, float]]:
     platform = rig("servo_hydraulic")
     comp = CompensationConfig()
     command = CommandCompensator(comp, comp.assumed(platform), platform.limits())
-    estimator = AdaptiveEstimator(1e-3, (0.0084, 0.0084))
     monitor = SyncWatchdog(1e-3, 13)
     steps = {
         "prediction": lambda t: prediction.step(t, (wrench, measured)),
         "command": lambda t: command.step(t, measured),
-        "adaptive_estimator": lambda t: estimator.step(t, (measured, measured)),
         "monitor": lambda t: monitor.step(t, (measured, measured)),
     }
     times = {name: _median_us(step, ticks, repeats) for name, step in steps.items()}

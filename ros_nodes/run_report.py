@@ -419,20 +419,6 @@ def _platform_timing(run: Any) -> dict[str, Any] | None:
     return timing
 
 
-def adaptive_estimates(values: dict[str, str]) -> dict[str, list[float]]:
-    """The adaptive estimator's last delay and gain per axis (heave, pitch) from the setpoint
-    publisher's diagnostic values, the keys of the offline summary; empty without them."""
-    out: dict[str, list[float]] = {}
-    for key, name in (
-        ("estimated_delay_s", "estimated_delay_{}_s"),
-        ("estimated_gain", "estimated_gain_{}"),
-    ):
-        found = [values.get(name.format(axis)) for axis in ("heave", "pitch")]
-        if None not in found:
-            out[key] = [float(v) for v in found if v is not None]
-    return out
-
-
 def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
     """Summary of a finished :class:`ros_nodes.launcher.Launch`: printed, summary.json, plots."""
     from sim_core.config.run_config import run_config_text
@@ -466,9 +452,6 @@ def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
     if timing is not None:
         summary["platform_timing"] = timing
     node_values = getattr(run, "node_values", {})
-    estimates = adaptive_estimates(node_values.get(names.SETPOINT, {}))
-    if estimates:
-        summary["compensation"] = estimates
     fidelity = fidelity_summary(node_values.get(names.MODEL, {}))
     if fidelity is not None:  # the model stage's own estimate (sim_core.run.fidelity)
         summary["fidelity"] = judged(fidelity, str(run.state))
@@ -637,13 +620,6 @@ def format_summary(summary: dict[str, Any]) -> str:
                 f"(free flight {j['freeflight_peak_root_bending_moment_nm']:.4g} N m)"
             )
             lines += tracking_lines(j, bool(summary.get("compensated")))
-    estimates = summary.get("compensation", {})
-    if "estimated_delay_s" in estimates:
-        delay, gain = estimates["estimated_delay_s"], estimates.get("estimated_gain", [1.0, 1.0])
-        lines.append(
-            f"  adaptive compensation: delay heave {1e3 * delay[0]:.3f} ms, pitch "
-            f"{1e3 * delay[1]:.3f} ms; gain heave {gain[0]:.4f}, pitch {gain[1]:.4f}"
-        )
     lines.append(
         f"  bag: {summary['bag']} ({'finalised' if summary['bag_finalised'] else 'NOT finalised'})"
         ", summary.json and plots inside it"

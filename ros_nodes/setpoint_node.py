@@ -5,9 +5,8 @@ stage (:class:`sim_core.hybrid.setpoint_stage.SetpointStage`, built by
 :class:`sim_core.hybrid.builder.LoopBuilder`: the envelope guard, then the run config's command
 stage of ``compensation``) under the supervisor's command (in lockstep, the verdict of tick
 ``k``: :class:`sim_core.run.tick_order.TickOrder`), and publishes the command on
-``/platform/setpoint`` stamped ``t_k``. The adaptive estimator, when configured, watches
-``/platform/measured``. In realtime it brakes on stale targets and steps the stop on its own
-timer. The rules: docs/design.md, "Setpoint publisher".
+``/platform/setpoint`` stamped ``t_k``. In realtime it brakes on stale targets and steps the
+stop on its own timer. The rules: docs/design.md, "Setpoint publisher".
 """
 
 from __future__ import annotations
@@ -27,7 +26,7 @@ from sim_core.hybrid.builder import LoopBuilder
 from sim_core.hybrid.setpoint_stage import SetpointStage
 from sim_core.loop.setpoints import COMMANDS, SetpointCommand, SetpointConfig
 from sim_core.run.modes import ClockMode
-from sim_core.run.tick_order import MeasuredStates, TickOrder
+from sim_core.run.tick_order import TickOrder
 from sim_core.run.timebase import S_PER_NS
 from sim_core.run.watchdog import StaleWatchdog
 
@@ -47,8 +46,6 @@ class SetpointPublisher(Node):
         self._steady = base.steady_clock()
         self._stale_timer = None
         self._origin_ns: int | None = None  # t_0: the first target's stamp after track
-        self._states, self._motion = MeasuredStates(), np.zeros((3, 2))
-        self._measured_subscription: object | None = None  # subscribed once, when needed
         self._build(self.tunables.sections)
         self._target = np.zeros((3, 2))
         self._order = TickOrder()  # lockstep: targets waiting for their verdicts
@@ -83,17 +80,11 @@ class SetpointPublisher(Node):
         self._make_stage(sections)
 
     def _build(self, sections: Mapping[str, Any]) -> None:
-        """The setpoint stage, the stale-target timer, and the measured states when the
-        adaptive estimator watches them."""
+        """The setpoint stage and the stale-target timer."""
         self._stage = stage = self._make_stage(sections)
         self._guard = stage.guard
         self._config = config = base.with_sections(self._config, sections)
         self.period_s = config.loop.period_s
-        if stage.needs_measured and self._measured_subscription is None:
-            control = qos.to_rclpy(qos.control_qos(self.clock_mode))
-            self._measured_subscription = self.create_subscription(
-                JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True
-            )
         self._stale = StaleWatchdog(topics.MODEL_TARGET, config.guard.target_timeout_s)
         if self._stale_timer is not None:
             self.destroy_timer(self._stale_timer)
@@ -107,7 +98,6 @@ class SetpointPublisher(Node):
         values: dict[str, object] = {"lifecycle": "configured", "mode": guard.mode.value}
         values.update(guard.report().values())
         values.update(updates=guard.updates, bad_targets=self._stage.bad_targets)
-        values.update(self._estimates())
         values.update({f"status_{k.lower()}": v for k, v in guard.status_counts.items()})
         if level is None:
             level = convert.DiagnosticLevel.ERROR if guard.fault else convert.DiagnosticLevel.OK
@@ -154,20 +144,6 @@ class SetpointPublisher(Node):
 
     # --- inputs and the step -------------------------------------------------------------------
 
-    def _estimates(self) -> dict[str, float]:
-        """The adaptive estimates per axis (none without the adaptive scheme)."""
-        estimator = self._stage.compensator.estimator
-        return estimator.values() if estimator is not None else {}
-
-    def _on_measured(self, data: bytes) -> None:
-        stamp_ns, problem = wire_io.motion_from_cdr(data, self._motion)
-        if stamp_ns is None:
-            self.get_logger().error(f"measured state refused: {problem}", throttle_duration_sec=1)
-            return
-        self._states.add(stamp_ns, self._motion)  # NaN if refused: the estimator holds
-        if self._lockstep and self._order.waiting(stamp_ns):
-            self._advance()
-
     def _on_verdict(self, msg: convert.DiagnosticArray) -> None:
         stamp_ns, command, _ = convert.verdict_from_msg(msg)
         self._order.verdict(stamp_ns, command)
@@ -196,10 +172,8 @@ class SetpointPublisher(Node):
         self._advance()
 
     def _advance(self) -> None:
-        """Lockstep: step every target whose tick's verdict is in, in stamp order (and, for
-        the estimator, whose tick's measured state is in)."""
-        states = self._states if self._stage.needs_measured else None
-        for stamp_ns, target, problem, command in self._order.ready(states):
+        """Lockstep: step every target whose tick's verdict is in, in stamp order."""
+        for stamp_ns, target, problem, command in self._order.ready():
             if command != self._verdict:
                 self._verdict = command
                 self._apply(command)
@@ -209,8 +183,7 @@ class SetpointPublisher(Node):
         if self._origin_ns is None:
             self._origin_ns = stamp_ns
         t_s = (stamp_ns - self._origin_ns) * S_PER_NS  # run time
-        measured = self._states.at(stamp_ns) if self._stage.needs_measured else None
-        command, _ = self._stage.step(t_s, (target, measured, problem))
+        command, _ = self._stage.step(t_s, (target, problem))
         self._last_stamp_ns = max(self._last_stamp_ns, stamp_ns)
         self._setpoint_cdr = wire.MOTION.encode(command, stamp_ns)
         self._publisher.publish(self._setpoint_cdr)
@@ -221,7 +194,7 @@ class SetpointPublisher(Node):
         elif guard.changed and guard.mode is not SetpointCommand.TRACK:
             self._report(guard.fault or f"mode {guard.mode.value}", self.diagnostics.level)
         elif guard.changed or guard.updates % 500 == 0:
-            values = {**guard.report().values(), "updates": guard.updates, **self._estimates()}
+            values = {**guard.report().values(), "updates": guard.updates}
             self.diagnostics.set_values(values)
 
 

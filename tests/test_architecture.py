@@ -18,7 +18,6 @@ BUILT_ONLY_BY_THE_BUILDER = (
     "FidelityEstimator",
     "SetpointGuard",
     "CommandCompensator",
-    "AdaptiveEstimator",
     "PlatformStage",
     "ModelStage",
     "SetpointStage",
@@ -128,21 +127,18 @@ def test_the_tick_is_built_by_the_builder_alone() -> None:
 
 
 def test_the_step_sequences_live_in_one_module_each() -> None:
-    """The setpoint sequence (guard, then the estimator's observe, then the command stage) and
-    the model sequence (model, injected heave, watchdog, fidelity, latch) are written once."""
-    observe, latch = [], []
+    """The setpoint sequence (a refused or dropped target, the guard, then the command stage) and
+    the model sequence (model, injected heave, watchdog, fidelity, latch) are written once: the
+    injected faults they apply are read in those modules and nowhere else."""
+    found: dict[str, set[str]] = {"target_dropped": set(), "target_heave": set()}
     for package in PACKAGES:
         for path in (REPO / package).rglob("*.py"):
-            tree = ast.parse(path.read_text(encoding="utf-8"))
-            for node in ast.walk(tree):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
                 if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
-                    closed = any(k.arg == "closed" for k in node.keywords)
-                    if node.func.attr == "observe" and closed:  # the command stage's
-                        observe.append(path.relative_to(REPO).as_posix())
-                    if node.func.attr == "target_heave":
-                        latch.append(path.relative_to(REPO).as_posix())
-    assert set(observe) == {"sim_core/hybrid/setpoint_stage.py"}, observe
-    assert set(latch) == {"sim_core/hybrid/model_stage.py"}, latch
+                    if node.func.attr in found:
+                        found[node.func.attr].add(path.relative_to(REPO).as_posix())
+    assert found["target_dropped"] == {"sim_core/hybrid/setpoint_stage.py"}, found
+    assert found["target_heave"] == {"sim_core/hybrid/model_stage.py"}, found
 
 
 def test_nodes_hold_no_stubs() -> None:

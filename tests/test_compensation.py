@@ -1,5 +1,5 @@
 """Compensation stages against closed forms: a pure delay and a second-order servo driven by sines,
-the adaptive estimate of a known delay, and the model-side prediction's identity."""
+and the model-side prediction's identity."""
 
 from __future__ import annotations
 
@@ -13,7 +13,6 @@ from sim_core.config.run_config import load_run_config, run_config_from_mapping
 from sim_core.config.schema import to_mapping
 from sim_core.errors import ConfigError
 from sim_core.loop.assumed_platform import AssumedPlatform
-from sim_core.loop.compensation.adaptive import AdaptiveEstimator
 from sim_core.loop.compensation.command import CommandCompensator
 from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.loop.platform_config import PlatformConfig, ServoAxisConfig
@@ -118,47 +117,6 @@ def test_bare_servo_lags_as_its_transfer_function() -> None:
     assert phase == pytest.approx(math.degrees(np.angle(expected)), abs=1.0)
 
 
-def _adapt(true_delay_s: float, start_delay_s: float, seconds: float, freeze_at_s: float = -1):
-    """The estimator watching a pure-delay platform under a 1-3 Hz multisine."""
-    plant = Platform(_platform(true_delay_s), DT)
-    estimator = AdaptiveEstimator(DT, (start_delay_s, start_delay_s), adaptation_rate=0.995)
-    command = np.zeros((3, 2))
-    measured = np.zeros((3, 2))
-    history = []
-    for k in range(round(seconds / DT)):
-        t = (k + 1) * DT
-        x = v = 0.0
-        for f_hz, amp in ((1.0, 0.01), (1.7, 0.006), (2.9, 0.004)):
-            w = 2 * math.pi * f_hz
-            x += amp * math.sin(w * t)
-            v += amp * w * math.cos(w * t)
-        previous = command.copy()
-        command[0], command[1] = (x, 0.02 * x), (v, 0.02 * v)
-        estimator.freeze(freeze_at_s >= 0 and k * DT >= freeze_at_s)
-        estimator.step(k * DT, (previous, measured))
-        measured[:] = plant.step(k * DT, command)[0]
-        history.append(estimator.delay_s.copy())
-    return estimator, np.array(history)
-
-
-def test_adaptive_estimate_converges_from_a_30_percent_wrong_start() -> None:
-    """12 ms of pure delay, estimate started at 8.4 ms: within 0.5 ms after 1.5 s, both axes.
-    (The measured state of t_k answers the command sent for t_k, one tick earlier.)"""
-    estimator, history = _adapt(0.012, 0.7 * 0.012, 3.0)
-    settled = history[1500:]
-    assert np.max(np.abs(settled - 0.012)) <= 5e-4, (
-        f"delay estimates {settled.min() * 1e3:.2f}..{settled.max() * 1e3:.2f} ms after 1.5 s, "
-        "expected 12 +- 0.5 ms"
-    )
-    assert np.allclose(estimator.gain, 1.0, atol=0.01)
-
-
-def test_adaptive_estimate_is_frozen_on_request() -> None:
-    _, history = _adapt(0.012, 0.7 * 0.012, 1.0, freeze_at_s=0.2)
-    assert np.all(history[250:] == history[201])
-    assert abs(history[201, 0] - 0.0084) > 1e-5  # it had started to move
-
-
 def test_prediction_with_the_exact_wing_reproduces_free_flight_behind_12_ms() -> None:
     """The backbone identity with delay: a pure 12 ms delay, the model told it, the tunnel's
     wing equal to the model's: the measured root moment, heave and pitch are the free flight's
@@ -230,72 +188,10 @@ def test_feedforward_profile_played_ahead_matches_in_time_and_amplitude(f_hz: fl
     assert abs(phase) <= 2.0, f"{f_hz} Hz: phase {phase:.2f} deg"
 
 
-def _adaptive_loop_history(faults: dict[str, float], duration_s: float) -> tuple[list, np.ndarray]:
-    """The offline loop with the adaptive scheme on the default platform: per tick the
-    envelope guard's mode after the tick and the estimates (delay heave, pitch, gain heave,
-    pitch)."""
+def test_the_removed_adaptive_scheme_is_refused_by_name() -> None:
+    """``delay: adaptive`` (measured to lose, removed) is refused with the schemes there are."""
     from sim_core.config.run_config import with_changes
-    from sim_core.model.assembly import build_parts
-    from sim_core.studies.hybrid_loop import HybridLoop
+    from sim_core.errors import ConfigError
 
-    config = with_changes(
-        load_run_config(),
-        loop={"duration_s": duration_s},
-        compensation={"delay": "adaptive"},
-        faults=faults,
-    )
-    loop = HybridLoop(config, build_parts(config))
-    estimator = loop.setpoints.compensator.estimator
-    assert estimator is not None
-    modes, history = [], []
-    for k in range(config.n_steps):
-        loop.tick(k * DT)
-        modes.append((loop.guard.mode.value, bool(loop.guard.fault)))
-        history.append([*estimator.delay_s, *estimator.gain])
-    return modes, np.array(history)
-
-
-@pytest.mark.parametrize(
-    "faults",
-    [{"stop_at_s": 0.3}, {"target_heave_at_s": 0.3, "target_heave_m": 0.15}],
-    ids=["stop", "fault"],
-)
-def test_offline_loop_freezes_the_adaptive_estimate_on_a_stop_or_a_fault(faults) -> None:
-    """While the guard tracks the estimates move (the gust's motion from 0.2 s); from the tick
-    the guard stops tracking (a stop request, or an envelope fault) they hold exactly."""
-    modes, history = _adaptive_loop_history(faults, 0.45)
-    stopped = next(k for k, (mode, fault) in enumerate(modes) if mode != "track" or fault)
-    assert 0.3 <= stopped * DT <= 0.32, stopped
-    tracking = history[round(0.2 / DT) : stopped]
-    assert np.ptp(tracking[:, 0]) > 1e-5, "the heave delay estimate did not move while tracking"
-    assert np.all(history[stopped:] == history[stopped - 1]), "estimates moved after the stop"
-
-
-def test_adaptive_estimates_are_named_per_axis() -> None:
-    estimator = AdaptiveEstimator(DT, (0.02, 0.03))
-    estimator.gain[:] = (0.9, 1.1)
-    assert estimator.values() == pytest.approx(
-        {
-            "estimated_delay_heave_s": 0.02,
-            "estimated_gain_heave": 0.9,
-            "estimated_delay_pitch_s": 0.03,
-            "estimated_gain_pitch": 1.1,
-        }
-    )
-
-
-def test_adaptive_powers_of_a_decayed_motion_are_zero_not_subnormal() -> None:
-    """After the gust the command decays towards 0; its running mean squares follow it into the
-    subnormal range (below 2.2e-308), where every later tick's arithmetic is about 100 times
-    slower. A motion of 1e-158 m (square 1e-316, subnormal) leaves them 0 or normal."""
-    import sys
-
-    estimator = AdaptiveEstimator(DT, (0.01, 0.01))
-    command, measured = np.zeros((3, 2)), np.zeros((3, 2))
-    for k in range(200):
-        level = 1e-158
-        command[0], command[1] = (level, level), (level, level)
-        measured[0] = level
-        estimator.step(k * DT, (command, measured))
-        for power in (*estimator.motion_power[0], *estimator.motion_power[1]):
-            assert power == 0.0 or power >= sys.float_info.min, (k, estimator.motion_power)
+    with pytest.raises(ConfigError, match="'model_prediction', 'extrapolation', 'none'"):
+        with_changes(load_run_config(), compensation={"delay": "adaptive"})

@@ -279,15 +279,12 @@ NO_TRACKING = {"floor": (float("inf"), float("inf"))}
 NO_MONITOR = {**NO_TRACKING, "energy_floor": (float("inf"), float("inf"))}
 
 
-@pytest.mark.parametrize(
-    "delay", ["none", "adaptive"], ids=["bare", "adaptive (grows until the guard trips)"]
-)
-def test_energy_growth_faults_an_unstable_loop_before_the_guard_has_to(setup, delay) -> None:
+def test_energy_growth_faults_an_unstable_loop_before_the_guard_has_to(setup) -> None:
     """servo_hydraulic, the bare loop (held in a limit cycle by the saturations; the guard never
-    trips) and the adaptive scheme (grows until the guard trips at 0.29 s): the energy criterion
-    alone faults the run during the gust, before the guard would trip."""
+    trips): the energy criterion alone faults the run during the gust, before the guard would
+    trip."""
     config, parts, tunnel = setup
-    comp = CompensationConfig.off() if delay == "none" else CompensationConfig(delay="adaptive")
+    comp = CompensationConfig.off()
     run = dataclasses.replace(config, platform=rig("servo_hydraulic"), compensation=comp)
     unwatched, guard_at = _loop_with_monitor(run, parts, tunnel, **NO_MONITOR)
     assert unwatched.model.watchdog.energy_growth_at_s is None

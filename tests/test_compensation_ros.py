@@ -1,12 +1,9 @@
 """The compensation on ROS: a lockstep run on a servo-hydraulic rig (12 ms, 12 Hz position servo:
 the model-side prediction in the model node, the servo inverse in the setpoint node) reproduces
-the offline loop of the same config to 1e-6; so does a run with the adaptive scheme (the
-estimator in the setpoint node), stopped mid-gust, with its frozen estimates in the bag's
-/diagnostics and in summary.json equal to the offline loop's."""
+the offline loop of the same config to 1e-6."""
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -36,36 +33,15 @@ def _rig_config(tmp_path: Path) -> Path:
     return path
 
 
-def _adaptive_config(tmp_path: Path) -> Path:
-    """The default run with the adaptive scheme, stopped at 0.3 s (mid-gust)."""
-    from sim_core.config.run_config import load_run_config, with_changes
-    from sim_core.config.schema import to_mapping
-
-    config = with_changes(
-        load_run_config(),
-        loop={"duration_s": 0.5},
-        compensation={"delay": "adaptive"},
-        faults={"stop_at_s": 0.3},
-    )
-    data = to_mapping(config)
-    data["wing"] = "thesis_wing.yaml"
-    path = tmp_path / "adaptive.yaml"
-    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
-    return path
-
-
 def _offline(tmp_path: Path, config: Path) -> dict[str, np.ndarray]:
-    """simulate_hybrid's columns, plus its ``estimates`` (delay heave, pitch; gain heave, pitch;
-    NaN without the adaptive scheme)."""
+    """simulate_hybrid's columns."""
     out = tmp_path / "offline.npz"
     code = (
         "import sys, numpy as np\n"
         "from sim_core.config.run_config import load_run_config\n"
         "from sim_core.studies.simulation import simulate_hybrid\n"
         "r = simulate_hybrid(load_run_config(sys.argv[2]))\n"
-        "c = r.summary['compensation']\n"
-        "e = [*c.get('estimated_delay_s', [np.nan] * 2), *c.get('estimated_gain', [np.nan] * 2)]\n"
-        "np.savez(sys.argv[1], estimates=np.array(e), **r.columns)\n"
+        "np.savez(sys.argv[1], **r.columns)\n"
     )
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
     subprocess.run(
@@ -77,10 +53,10 @@ def _offline(tmp_path: Path, config: Path) -> dict[str, np.ndarray]:
 
 def _lockstep_matches_offline(
     tmp_path: Path, config: Path, min_ticks: int
-) -> tuple[Path, np.ndarray]:
+) -> Path:
     """Run ``config`` in lockstep; its measured motion and root moment against simulate_hybrid's
     (1e-6 of the peak, over the ticks both have, at least ``min_ticks``: a run that ends done
-    ends when the supervisor says so); the run directory and the offline estimates."""
+    ends when the supervisor says so); the run directory."""
     from ros_nodes.run_report import read_run
 
     bag = tmp_path / "bag"
@@ -103,35 +79,11 @@ def _lockstep_matches_offline(
         scale = max(float(np.max(np.abs(reference))), 1e-12)
         error = float(np.max(np.abs(ros - reference))) / scale
         assert error <= 1e-6, f"{name}: lockstep differs from simulate_hybrid by {error:.3g}"
-    return run, offline["estimates"]
+    return run
 
 
 def test_lockstep_compensated_run_matches_offline_on_a_servo_hydraulic_rig(tmp_path) -> None:
     _lockstep_matches_offline(tmp_path, _rig_config(tmp_path), 400)
-
-
-def test_lockstep_adaptive_run_matches_offline_and_records_the_frozen_estimates(tmp_path) -> None:
-    from msgs_py.bag import read_bag
-    from ros_nodes import names
-
-    # stopped at 0.3 s, back at neutral (done) about 0.15 s later: compare past the stop
-    run, offline = _lockstep_matches_offline(tmp_path, _adaptive_config(tmp_path), 400)
-    assert np.all(np.isfinite(offline)) and abs(offline[0] - 0.001) > 1e-5, offline  # it adapted
-    keys = [f"estimated_{q}_{axis}" for q in ("delay", "gain") for axis in ("heave", "pitch")]
-    keys = [f"{k}_s" if "delay" in k else k for k in keys]
-    recorded = []
-    for record in read_bag(run):
-        if record.topic == topics.DIAGNOSTICS:
-            for status in record.message.status:
-                values = {kv.key: kv.value for kv in status.values}
-                if status.name == names.SETPOINT and keys[0] in values:
-                    recorded.append([float(values[k]) for k in keys])
-    assert recorded, "no adaptive estimates on the setpoint publisher's /diagnostics"
-    # stopped at 0.3 s: the estimates froze there, so the last ones recorded are the final ones
-    assert np.allclose(recorded[-1], offline, rtol=0, atol=1e-9), (recorded[-1], offline)
-    summary = json.loads((run / "summary.json").read_text())["compensation"]
-    ros = [*summary["estimated_delay_s"], *summary["estimated_gain"]]
-    assert np.allclose(ros, offline, rtol=0, atol=1e-9), (ros, offline)
 
 
 def test_bare_loop_on_the_rig_is_faulted_by_the_sync_monitor(tmp_path) -> None:

@@ -153,9 +153,7 @@ def test_targets_reproduced_offline(bag: dict) -> None:
 
 def test_setpoints_reproduced_offline(bag: dict) -> None:
     run = bag["run"]
-    setpoints, _ = replay_setpoints(
-        bag["config"], run.targets, measured=run.measured, commands=run.commands
-    )
+    setpoints, _ = replay_setpoints(bag["config"], run.targets, commands=run.commands)
     _check(motion_differences("setpoint", setpoints, run.setpoints), "ruckig on recorded targets")
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim_core.run.tick_order import MeasuredStates, TickOrder
+from sim_core.run.tick_order import TickOrder
 
 
 def _motion(value: float) -> np.ndarray:
@@ -38,25 +38,3 @@ def test_a_stepped_tick_drops_the_verdicts_up_to_it() -> None:
     assert [command for *_, command in order.ready()] == ["brake"]
     order.target(1, _motion(0.0), "")  # late: its verdict went with tick 3
     assert list(order.ready()) == []
-
-
-def test_with_the_estimator_a_target_also_waits_for_its_measured_state() -> None:
-    order, states = TickOrder(), MeasuredStates()
-    order.target(5, _motion(0.0), "")
-    order.verdict(5, "track")
-    assert list(order.ready(states)) == []
-    states.add(5, _motion(7.0))
-    assert [stamp for stamp, *_ in order.ready(states)] == [5]
-
-
-def test_measured_states_by_stamp_else_the_newest_and_only_keep_of_them() -> None:
-    states = MeasuredStates(keep=2)
-    source = _motion(1.0)
-    states.add(1, source)
-    source[:] = 9.0  # kept as a copy
-    states.add(2, _motion(2.0))
-    assert np.array_equal(states.at(1), _motion(1.0))
-    states.add(3, _motion(3.0))
-    assert 1 not in states and 2 in states
-    assert np.array_equal(states.at(1), _motion(3.0))  # none of its own: the newest
-    assert np.array_equal(states.latest, _motion(3.0))

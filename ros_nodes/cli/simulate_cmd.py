@@ -471,12 +471,6 @@ def _loop_lines(s: dict[str, Any]) -> list[str]:
             + f"; assumed delay {1000 * max(comp['assumed_delay_s']):.1f} ms "
             f"({comp['assumed_source'] or 'platform config'})"
         )
-        if "estimated_delay_s" in comp:
-            delay, gain = comp["estimated_delay_s"], comp["estimated_gain"]
-            lines.append(
-                f"  adaptive estimates: delay heave {1e3 * delay[0]:.3f} ms, pitch "
-                f"{1e3 * delay[1]:.3f} ms; gain heave {gain[0]:.4f}, pitch {gain[1]:.4f}"
-            )
         reason = comp.get("sync_monitor", {}).get("reason")
         if reason:
             lines.append(f"  synchronisation monitor: {reason}")

@@ -34,7 +34,6 @@ from sim_core.hybrid.model_stage import ModelStage
 from sim_core.hybrid.setpoint_stage import SetpointStage
 from sim_core.hybrid.specimen import specimen_parts
 from sim_core.loop.assumed_platform import AssumedPlatform
-from sim_core.loop.compensation.adaptive import AdaptiveEstimator
 from sim_core.loop.compensation.command import CommandCompensator
 from sim_core.loop.compensation.prediction import PredictiveModel
 from sim_core.loop.load_source import LoadSourceKernel
@@ -225,18 +224,10 @@ class LoopBuilder:
         return ModelStage(kernel, self.sync_watchdog(), self.faults(), divergence, fidelity)
 
     def command_stage(self) -> CommandCompensator:
-        """The command stage of ``compensation``, with its adaptive estimator (started from the
-        assumed delays) when the scheme is ``adaptive``."""
-        compensation = self.config.compensation
-        estimator = None
-        if compensation.enabled and compensation.delay == "adaptive":
-            estimator = AdaptiveEstimator(
-                self.period_s,
-                (self.assumed.heave.delay_s, self.assumed.pitch.delay_s),
-                adaptation_rate=compensation.adaptation_rate,
-            )
+        """The command stage of ``compensation``: the inverse of the assumed servo, with the
+        extrapolation over the assumed delay when the scheme is ``extrapolation``."""
         limits = self.config.platform.limits()
-        return CommandCompensator(compensation, self.assumed, limits, estimator=estimator)
+        return CommandCompensator(self.config.compensation, self.assumed, limits)
 
     def guard(self, setpoint_config: SetpointConfig | None = None) -> SetpointGuard:
         """The envelope guard (``ConfigError``: a stopping time the envelope cannot keep)."""

@@ -9,9 +9,8 @@ step them, tick ``k`` at run time ``t_k``:
 2. the envelope guard (:class:`~sim_core.run.guard.SetpointGuard`: ruckig within the envelope, its
    latch and brake) answers the target under the supervisor's :meth:`command`;
 3. the command stage (:class:`~sim_core.loop.compensation.command.CommandCompensator`) turns the
-   setpoint into the platform's command; with the ``adaptive`` scheme its estimator first watches
-   the last command against this tick's measured motion, frozen unless the guard answered ``OK``
-   (tracking, no fault).
+   setpoint into the platform's command (the inverse of the assumed servo, the extrapolation over
+   the assumed delay if configured).
 """
 
 from __future__ import annotations
@@ -23,7 +22,7 @@ from sim_core.run.guard import GuardStatus, SetpointGuard, nan_target
 
 
 class SetpointStage:
-    """``(target or None, measured or None, problem)`` in, platform command (3, 2) out; a
+    """``(target or None, problem)`` in, platform command (3, 2) out; a
     :class:`~sim_core.loop.tick.Stage` whose status is the guard's :class:`GuardStatus`."""
 
     def __init__(
@@ -40,16 +39,9 @@ class SetpointStage:
         self.tripped_now = False
         """Whether the last step latched the guard's fault (report it once)."""
 
-    @property
-    def needs_measured(self) -> bool:
-        """Whether the command stage watches the measured motion (the adaptive estimator)."""
-        return self.compensator.estimator is not None
-
     def reset(self) -> None:
         self.guard.reset()
         self.compensator.reset()
-        if self.compensator.estimator is not None:
-            self.compensator.estimator.reset()
         self.bad_targets = self.compensation_counts = 0
         self.tripped_now = False
 
@@ -57,10 +49,8 @@ class SetpointStage:
         """The supervisor's command (``track``, ``brake``, ``return_to_neutral``)."""
         self.guard.command(verdict)
 
-    def step(
-        self, t_s: float, inp: tuple[Motion | None, Motion | None, str]
-    ) -> tuple[Motion, GuardStatus]:
-        target, measured, problem = inp
+    def step(self, t_s: float, inp: tuple[Motion | None, str]) -> tuple[Motion, GuardStatus]:
+        target, problem = inp
         guard = self.guard
         if problem:
             self.bad_targets += 1
@@ -71,8 +61,6 @@ class SetpointStage:
         had_fault = bool(guard.fault)
         setpoint, status = guard.step(t_s, target)
         self.tripped_now = bool(guard.fault) and not had_fault
-        if measured is not None:
-            self.compensator.observe(t_s, measured, closed=status == GuardStatus.OK)
         command, self.command_status = self.compensator.step(t_s, setpoint)
         if self.command_status:
             self.compensation_counts += 1

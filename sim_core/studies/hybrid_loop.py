@@ -18,8 +18,7 @@ loop time ``t_k``:
    fault, as on ROS);
 4. the setpoint stage (:mod:`sim_core.hybrid.setpoint_stage`) answers the target (none when an
    injected stale target drops it): the envelope guard, then the command stage of the
-   compensation (inverse of the assumed servo, extrapolation if configured; the adaptive
-   estimator watching the previous command against the measured state);
+   compensation (inverse of the assumed servo, extrapolation if configured);
 5. the platform stage (:mod:`sim_core.run.platform_stage`: command hold, servo axes, following
    error) steps to ``t_(k+1)``.
 
@@ -103,7 +102,7 @@ class HybridLoop:
         if model.latched_now:
             self._pending.append(f"model: {model.fault}")
         stage = self.setpoints
-        command, _ = stage.step(t_s, (self.target, measured, ""))
+        command, _ = stage.step(t_s, (self.target, ""))
         if stage.tripped_now:  # reported once, as on /diagnostics
             self._pending.append(f"setpoint guard: {self.guard.fault}: braking")
         self.platform.hold.setpoint(command)

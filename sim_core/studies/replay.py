@@ -182,15 +182,12 @@ def replay_setpoints(
     config: RunConfig,
     targets: ArrayLike,
     *,
-    measured: ArrayLike | None = None,
     commands: Sequence[tuple[int, str]] = (),
     setpoint_config: SetpointConfig | None = None,
 ) -> tuple[FloatArray, NDArray[np.int64]]:
     """Setpoints ``(n, 3, 2)`` and guard statuses ``(n,)`` (:class:`GuardStatus`) of a fresh
     setpoint stage on recorded targets: the envelope guard, then the config's command stage.
 
-    ``measured`` (n, 3, 2): the measured motion of each target's stamp, which the command
-    stage's adaptive estimator watches (needed when the config's compensation is adaptive).
     ``commands``: ``(k, command)`` pairs, the mode command given before the update with target
     ``k`` (``track``, ``brake`` or ``return_to_neutral``), in the order received.
     ``setpoint_config`` defaults to the defaults (as the node's); the envelope is the platform's,
@@ -200,9 +197,6 @@ def replay_setpoints(
     build = LoopBuilder(config)
     dt = build.period_s
     stage = build.setpoints(setpoint_config)
-    states = None if measured is None else _motion_array(measured, "measured")
-    if stage.needs_measured and states is None:
-        raise DataError("setpoint replay: the adaptive compensation needs the measured motion")
     pending = sorted(((int(k), i, c) for i, (k, c) in enumerate(commands)))
     for _, _, command in pending:
         if command not in COMMANDS:
@@ -215,8 +209,7 @@ def replay_setpoints(
         while next_command < len(pending) and pending[next_command][0] <= k:
             stage.command(pending[next_command][2])
             next_command += 1
-        watched = None if states is None else states[k]
-        setpoints[k], status = stage.step(k * dt, (goals[k], watched, ""))
+        setpoints[k], status = stage.step(k * dt, (goals[k], ""))
         statuses[k] = status
     return setpoints, statuses
 
@@ -327,7 +320,7 @@ def replay_run(
         played = replay_profile(profile, times, LoopBuilder(config).profile_lead_s())
         report.differences.update(motion_differences("profile_target", played, goals))
         report.replayed["profile_targets"] = played
-    commanded, set_statuses = replay_setpoints(config, goals, measured=measured, commands=commands)
+    commanded, set_statuses = replay_setpoints(config, goals, commands=commands)
     report.differences.update(motion_differences("setpoint", commanded, setpoints))
     report.setpoint_status_counts = _counts(set_statuses, GuardStatus)
     report.replayed["setpoints"] = commanded

@@ -250,7 +250,7 @@ def _run_summary(loop: HybridLoop) -> dict[str, Any]:
 
 
 def compensation_summary(config: RunConfig, loop: HybridLoop) -> dict[str, Any]:
-    """What compensated the run: scheme, assumed platform, and the adaptive estimates."""
+    """What compensated the run: scheme, assumed platform, the synchronisation watchdog."""
     comp = config.compensation
     assumed = loop.builder.assumed
     axes = assumed.axes()
@@ -271,10 +271,6 @@ def compensation_summary(config: RunConfig, loop: HybridLoop) -> dict[str, Any]:
         "energy_lag": [float(v) for v in monitor.energy_lag],
         "reason": monitor.reason() or None,
     }
-    estimator = loop.setpoints.compensator.estimator
-    if estimator is not None:
-        summary["estimated_delay_s"] = [float(d) for d in estimator.delay_s]
-        summary["estimated_gain"] = [float(g) for g in estimator.gain]
     return summary
 
 

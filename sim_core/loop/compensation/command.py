@@ -39,8 +39,7 @@ Together, 1 and 2 are the quadratic of ``e^(s tau) / G(s)`` in ``s``; its remain
 ``(tau^3 / 6 + b_1 tau^2 / 2 + b_2 tau) omega^3`` bounds the error (4 % at 5 Hz for 5 ms
 before a 12 Hz position servo), so the pair is for slow motion; the servo inverse alone is exact.
 
-The delay term is the scheme ``extrapolation`` (known delay) or ``adaptive`` (the delay and gain
-of :class:`~sim_core.loop.compensation.adaptive.AdaptiveEstimator`); with ``model_prediction``
+The delay term is the scheme ``extrapolation`` (known delay); with ``model_prediction``
 the numerical substructure already targets the delayed instant and this stage only inverts the
 servo.
 """
@@ -53,7 +52,6 @@ import math
 import numpy as np
 
 from sim_core.loop.assumed_platform import AssumedAxis, AssumedPlatform
-from sim_core.loop.compensation.adaptive import AdaptiveEstimator, AdaptiveStatus
 from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.loop.platform_config import AxisLimits
 from sim_core.loop.tick import FloatArray, Motion, motion
@@ -86,14 +84,9 @@ class CommandCompensator:
         config: CompensationConfig,
         assumed: AssumedPlatform,
         limits: tuple[AxisLimits, AxisLimits],
-        *,
-        estimator: AdaptiveEstimator | None = None,
     ) -> None:
         on = config.enabled
-        self.extrapolate = on and config.delay in ("extrapolation", "adaptive")
-        self.estimator = estimator if on and config.delay == "adaptive" else None
-        if on and config.delay == "adaptive" and estimator is None:
-            raise ValueError("compensation.delay = 'adaptive' needs an AdaptiveEstimator")
+        self.extrapolate = on and config.delay == "extrapolation"
         axes = assumed.axes()
         inverse = [servo_inverse_coefficients(a) for a in axes]
         self._delay = np.array([a.delay_s if self.extrapolate else 0.0 for a in axes])
@@ -113,23 +106,10 @@ class CommandCompensator:
     def reset(self) -> None:
         self.command[:] = 0.0
 
-    def observe(self, t_s: float, measured: Motion, *, closed: bool) -> AdaptiveStatus | None:
-        """Step the adaptive estimator (``None`` without one) on the last command against the
-        motion measured at ``t_s`` (the answer to it), before :meth:`step` turns this tick's
-        setpoint into the next command. ``closed``: the loop is closed (the envelope guard
-        tracks, no fault); otherwise (a stop, a brake, a fault) the estimates are frozen."""
-        if self.estimator is None:
-            return None
-        self.estimator.freeze(not closed)
-        return self.estimator.step(t_s, (self.command, measured))[1]
-
     def linear_map(self) -> FloatArray:
         """The stage as a (6, 6) matrix on flattened motions (rows pos, vel, acc; columns heave,
-        pitch), without the stroke clip: what the linearised loop uses. The adaptive scheme
-        enters with its current estimates."""
+        pitch), without the stroke clip: what the linearised loop uses."""
         tau, gain = self._delay, self._gain
-        if self.estimator is not None:
-            tau, gain = self.estimator.delay_s, gain * self.estimator.gain
         out = np.zeros((6, 6))
         for axis in range(2):
             t, b1, b2 = float(tau[axis]), float(self._b1[axis]), float(self._b2[axis])
@@ -146,9 +126,6 @@ class CommandCompensator:
         ):  # a sum is finite if every term is; an overflow takes the exact check
             return self.command, CommandStatus.NONFINITE_INPUT
         tau, gain = self._delay_list, self._gain_list
-        if self.estimator is not None:
-            tau = self.estimator.delay_s.tolist()
-            gain = [g * e for g, e in zip(gain, self.estimator.gain.tolist(), strict=True)]
         c = self.command
         status = CommandStatus.OK
         for axis, (x, v, a) in enumerate(((x0, v0, a0), (x1, v1, a1))):

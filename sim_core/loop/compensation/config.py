@@ -25,12 +25,14 @@ class CompensationConfig(Validated):
     enabled: bool = param(
         True, description="compensate the platform's delay and servo (false: the bare loop)"
     )
-    delay: Literal["model_prediction", "extrapolation", "adaptive", "none"] = param(
+    delay: Literal["model_prediction", "extrapolation", "none"] = param(
         "model_prediction",
         description="how the delay is compensated: 'model_prediction' (the numerical "
-        "substructure runs the assumed delay ahead with its own model of the wing, corrected by "
-        "the measured loads), 'extrapolation' (the setpoint extrapolated over the delay), "
-        "'adaptive' (delay and gain estimated online from command versus measurement), 'none'",
+        "substructure runs each axis's assumed delay ahead with its own model of the wing, "
+        "corrected by the measured loads), 'extrapolation' (the setpoint extrapolated over the "
+        "delay), 'none'. The online adaptive estimate of delay and gain was measured to lose "
+        "(it diverged in every case tried) and was removed: re-identify the rig instead "
+        "(platform identify, --bag from a run's own record)",
     )
     servo_inverse: bool = param(
         True, description="feed the command through the inverse of the assumed servo"
@@ -40,12 +42,6 @@ class CompensationConfig(Validated):
         description="the compensator's platform model: a platform model file (path, relative "
         "to the run config) or an inline mapping {heave: {...}, pitch: {...}, source}; null: "
         "the platform config's own nominal values (sim_core.loop.assumed_platform)",
-    )
-    adaptation_rate: float = param(
-        0.995,
-        description="forgetting factor of the adaptive estimator (per period)",
-        gt=0.9,
-        lt=1,
     )
 
     def assumed(self, platform: PlatformConfig) -> AssumedPlatform:
