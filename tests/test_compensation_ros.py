@@ -51,9 +51,7 @@ def _offline(tmp_path: Path, config: Path) -> dict[str, np.ndarray]:
         return {key: data[key] for key in data.files}
 
 
-def _lockstep_matches_offline(
-    tmp_path: Path, config: Path, min_ticks: int
-) -> Path:
+def _lockstep_matches_offline(tmp_path: Path, config: Path, min_ticks: int) -> Path:
     """Run ``config`` in lockstep; its measured motion and root moment against simulate_hybrid's
     (1e-6 of the peak, over the ticks both have, at least ``min_ticks``: a run that ends done
     ends when the supervisor says so); the run directory."""
