@@ -104,10 +104,7 @@ class SyncWatchdog:
         self._ticks = [0] * n_windows
         self.out_of_sync_at_s: float | None = None
         self.energy_growth_at_s: float | None = None
-        self._indicator = [0.0, 0.0]
-        self._previous = [0.0, 0.0]  # (wanted, measured) positions of the last tick, per axis
-        self._previous_measured = [0.0, 0.0]
-        self.reset()
+        self.reset()  # the indicators, the last tick's positions and the windows
 
     def reset(self) -> None:
         for wanted in self._wanted:
@@ -118,7 +115,7 @@ class SyncWatchdog:
         self.rms_error[:] = 0.0
         self.energy_lag[:] = 0.0
         self._drop_windows()
-        self._previous = [0.0, 0.0]
+        self._previous = [0.0, 0.0]  # (wanted, measured) positions of the last tick, per axis
         self._previous_measured = [0.0, 0.0]
         self._fresh = False
         self.out_of_sync_at_s = None
