@@ -121,7 +121,9 @@ def test_prediction_with_the_exact_wing_reproduces_free_flight_behind_12_ms() ->
     """The backbone identity with delay: a pure 12 ms delay, the model told it, the tunnel's
     wing equal to the model's: the measured root moment, heave and pitch are the free flight's
     (the bare loop's moment error is several hundred per cent)."""
-    config = load_run_config()
+    from sim_core.config.specimen import SpecimenConfig
+
+    config = dataclasses.replace(load_run_config(), specimen=SpecimenConfig())  # the model's wing
     platform = _platform(0.012).noise_free()
     result = simulate_hybrid(dataclasses.replace(config, platform=platform))
     for name in ("moment_x_nm", "heave_m", "pitch_rad"):

@@ -14,7 +14,7 @@ from sim_core.errors import ConfigError, ModelError
 from sim_core.loop.platform_config import AxisLimits
 from sim_core.studies.loop_stability import ideal_platform, stability_vs_delay
 from sim_core.studies.profile import load_profile
-from sim_core.studies.simulation import simulate_freeflight, simulate_hybrid
+from sim_core.studies.simulation import freeflight_reference, simulate_freeflight, simulate_hybrid
 
 GENEROUS = AxisLimits(
     stroke_min=-1.0, stroke_max=1.0, max_velocity=10.0, max_acceleration=1000.0, max_jerk=1e5
@@ -28,7 +28,8 @@ def config():
 
 @pytest.fixture(scope="module")
 def reference(config):
-    return simulate_freeflight(config)
+    """The free flight of the wing in the tunnel (the embedded default's specimen, as built)."""
+    return freeflight_reference(config)
 
 
 def test_ideal_hybrid_tracks_free_flight_within_one_percent(config, reference):

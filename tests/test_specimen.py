@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import yaml
 
 from sim_core.config.run_config import load_run_config, run_config_text, with_changes
+from sim_core.config.specimen import SpecimenConfig
 from sim_core.errors import ConfigError
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.hybrid.specimen import specimen_config
@@ -16,17 +19,34 @@ from sim_core.studies.simulation import simulate_freeflight, simulate_hybrid
 
 def _softer(factor: float):
     config = with_changes(
-        load_run_config(),
+        dataclasses.replace(load_run_config(), specimen=SpecimenConfig()),
         specimen={"bending_stiffness_factor": factor, "torsion_stiffness_factor": factor},
     )
     return config
 
 
-def test_the_default_specimen_is_the_model() -> None:
-    config = load_run_config()
+def test_a_specimen_section_left_out_is_the_model() -> None:
+    config = dataclasses.replace(load_run_config(), specimen=SpecimenConfig())
     assert config.specimen.is_model
     build = LoopBuilder(config)
     assert build.specimen_parts is build.parts
+
+
+def test_the_embedded_default_specimen_is_not_its_model() -> None:
+    """The main job is not a test in which the model knows the specimen: its wing is as built,
+    its first modes a few per cent off the beam's: torsion 3 % softer and the mass 1 % higher
+    move the torsion mode by sqrt(0.97 / 1.01) - 1 = -2.0 %, the bending modes by sqrt(1.03 /
+    1.01) - 1 = +1.0 %."""
+    config = load_run_config()
+    assert not config.specimen.is_model
+    model = build_parts(config).modes.frequencies_hz
+    specimen = build_parts(specimen_config(config)).modes.frequencies_hz
+    change = specimen / model - 1
+    bending, torsion = np.sqrt(1.03 / 1.01) - 1, np.sqrt(0.97 / 1.01) - 1
+    assert np.all(
+        np.isclose(change, bending, atol=1e-3) | np.isclose(change, torsion, atol=1e-3)
+    ), change
+    assert np.isclose(change, torsion, atol=1e-3).any(), change
 
 
 def test_stiffness_factors_scale_every_frequency_by_their_square_root() -> None:
@@ -41,7 +61,8 @@ def test_stiffness_factors_scale_every_frequency_by_their_square_root() -> None:
 
 def test_a_mass_factor_scales_every_frequency_by_its_inverse_square_root() -> None:
     factor = 1.10
-    config = with_changes(load_run_config(), specimen={"mass_factor": factor})
+    model_config = dataclasses.replace(load_run_config(), specimen=SpecimenConfig())
+    config = with_changes(model_config, specimen={"mass_factor": factor})
     model = build_parts(config).modes.frequencies_hz
     specimen = build_parts(specimen_config(config)).modes.frequencies_hz
     np.testing.assert_allclose(specimen, model / np.sqrt(factor), rtol=1e-4)

@@ -24,6 +24,14 @@ aircraft:
     lift_slope_per_rad: 4.18   # Helmbold-Diederich, AR 5, half-chord sweep 13.1 deg
     downwash_gradient: 0.41    # 2 a_w / (pi AR_w) with a_w = 4.83 /rad (AR 7.5)
 
+specimen:
+  # The wing in the simulated tunnel as built: it differs from its equivalent beam (the model's
+  # wing above) as the thesis's 3D wing differs from its tuned beam, modes within 2 %. The
+  # model believes the beam; every figure against free flight is the specimen's.
+  bending_stiffness_factor: 1.03
+  torsion_stiffness_factor: 0.97
+  mass_factor: 1.01
+
 aero:
   density_kg_m3: 1.225
   lift_slope: finite_span   # Helmbold AR 7.5: 4.83 /rad; or two_pi
