@@ -169,3 +169,40 @@ def test_frequency_evaluation_index_of_a_delayed_scaled_sine() -> None:
         estimator.step(t, (target, measured, wrench, None))
     assert estimator.amplitude() == pytest.approx([amplitude, amplitude], rel=5e-3)
     assert estimator.delay_s() == pytest.approx([tau, tau], abs=2e-4)
+
+
+def test_a_run_whose_root_moment_never_moved_past_the_floor_is_not_judged() -> None:
+    """Before the gust (or in a run too short to reach it) the free flight is at rest: the
+    normalised error would be round-off over round-off (a 0.05 s ROS run printed 3e17 %). Until
+    the root moment has moved by ``moment_floor_nm`` the estimate is 0, so such a run is neither
+    flagged nor faulted; once it has moved, the estimate judges it."""
+    config = load_run_config()
+    parts = build_parts(config)
+    wing = discretize(platform_wing(parts), DT, method="foh")
+    kinematics = ("heave_m", "pitch_rad", "heave_rate_m_s", "pitch_rate_rad_s")
+    kinematics += ("heave_acc_m_s2", "pitch_acc_rad_s2")
+    ports = FidelityPorts(
+        wing_motion=tuple(wing.input_index(kinematics)),
+        wing_moment=wing.output_index(("moment_x_nm",))[0],
+    )
+    fidelity = FidelityConfig(tolerance=0.05, moment_floor_nm=0.05)
+    estimator = FidelityEstimator(
+        fidelity, wing, None, ports, lead_periods=(1, 1), horizon_periods=1
+    )
+    rng = np.random.default_rng(0)
+    target = np.zeros((3, 2))
+    wrench = np.zeros(6)
+    for k in range(200):  # the platform's noise only: the measured motion off a target at rest
+        measured = rng.normal(0.0, 1e-6, (3, 2))
+        wrench[3] = 1e-15 * rng.normal()
+        estimator.step(k * DT, (target, measured, wrench, None))
+    values = estimator.values()
+    assert values["fidelity_root_moment"] == 0.0, values
+    assert values["fidelity_verdict"] == "within tolerance" and estimator.trip is None, values
+    # a root moment beyond the floor with the same motion error: judged (the error's moment is
+    # the wing's response to the noise, tiny against 1 N m)
+    for k in range(200, 400):
+        measured = rng.normal(0.0, 1e-6, (3, 2))
+        wrench[3] = 1.0
+        estimator.step(k * DT, (target, measured, wrench, None))
+    assert 0.0 < estimator.root_moment < 0.05, estimator.values()

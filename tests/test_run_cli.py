@@ -46,13 +46,16 @@ def test_the_main_job_command_runs_twice_each_run_in_its_own_directory(tmp_path:
     _fidelity_as_offline(json.loads((runs[0] / "summary.json").read_text()))
 
 
-def _fidelity_as_offline(summary: dict) -> None:
-    """The run's own fidelity estimate over ROS is the offline loop's to 1e-6 (issue 18), and
-    within a factor 1.5 of the run's true error against free flight."""
+def _fidelity_as_offline(summary: dict, config_path: Path | None = None) -> None:
+    """The run's own fidelity estimate over ROS is the offline loop's of the same config (the
+    default one without ``config_path``) to 1e-6 (issue 18), and within a factor 1.5 of the
+    run's true error against free flight."""
     from sim_core.config.run_config import load_run_config, with_changes
     from sim_core.studies.simulation import simulate_hybrid
 
-    config = with_changes(load_run_config(), loop={"duration_s": DURATION_S})
+    config = load_run_config(config_path)
+    if config_path is None:
+        config = with_changes(config, loop={"duration_s": DURATION_S})
     offline = simulate_hybrid(config).summary["fidelity"]["estimated_error"]
     ros = summary["fidelity"]["estimated_error"]
     for name, value in offline.items():
@@ -60,6 +63,52 @@ def _fidelity_as_offline(summary: dict) -> None:
     true = summary["j_metrics"]["vs_freeflight_moment_x_nm"]["normalized_peak_error"]
     estimate = ros["moment_x_nm"]
     assert true / 1.5 <= estimate <= 1.5 * true or abs(estimate - true) <= 0.015, (estimate, true)
+
+
+def _unknown_delay_config(tmp_path: Path) -> Path:
+    """The default run on a rig of 11 ms per axis whose compensator is told 1 ms (the same
+    servos): issue 18's worst unknown delay, whole loop periods only."""
+    import dataclasses
+
+    from sim_core.config.run_config import load_run_config, run_config_text, with_changes
+
+    config = load_run_config()
+    rig = config.platform
+    told: dict[str, object] = {"source": "told 1 ms, the rig has 11 ms"}
+    for axis in ("heave", "pitch"):
+        servo = dataclasses.replace(getattr(rig, f"{axis}_servo"), delay_s=0.011)
+        rig = dataclasses.replace(rig, **{f"{axis}_servo": servo})
+        told[axis] = {
+            "delay_s": 0.001,
+            "natural_frequency_hz": servo.natural_frequency_hz,
+            "damping_ratio": servo.damping_ratio,
+        }
+    config = with_changes(
+        dataclasses.replace(config, platform=rig),
+        compensation={"assumed_platform": told},
+        loop={"duration_s": DURATION_S},
+    )
+    path = tmp_path / "unknown_delay.yaml"
+    path.write_text(run_config_text(config), encoding="utf-8")
+    return path
+
+
+def test_a_run_done_but_out_of_tolerance_says_so_and_exits_7(tmp_path: Path) -> None:
+    """issue 18: a rig 10 ms later than its compensator believes ends done with a 12-16 % error;
+    the run flags it in its first lines and exits with its own code, 7 (README exit codes)."""
+    config = _unknown_delay_config(tmp_path)
+    out = tmp_path / "runs"
+    command = ["run", "feedback", "--clock", "lockstep", "--config", str(config)]
+    result = run_cli([*command, "--out", str(out)])
+    output = result.stdout + result.stderr
+    assert result.returncode == 7, output
+    assert "OUT OF TOLERANCE" in result.stdout, output
+    summary = json.loads((latest_run(out) / "summary.json").read_text())
+    assert summary["final_state"] == "done", summary
+    fidelity = summary["fidelity"]
+    assert fidelity["within_tolerance"] is False and fidelity["verdict"] == "out of tolerance"
+    assert fidelity["estimated_error"]["moment_x_nm"] > fidelity["tolerance"] == 0.05, fidelity
+    _fidelity_as_offline(summary, config)
 
 
 def test_two_runs_started_together_in_one_out_each_get_a_complete_directory(

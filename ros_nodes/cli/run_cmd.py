@@ -34,7 +34,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "run. The config is checked first, as `config --check --for run` checks it (exit 2, "
         "before any node starts). Ctrl-C stops the run as its end does (the platform back to "
         "neutral, the whole stop recorded, reason 'interrupted (Ctrl-C)'), then exits 130; a "
-        "second Ctrl-C brakes with the e-stop. Exit 6: an e-stop ended the run.",
+        "second Ctrl-C brakes with the e-stop. Exit 0: the run ended done; 1: a fault, a failure "
+        "or a node that did not exit cleanly; 2: a bad config; 3: a bad data file; 6: an e-stop "
+        "ended the run; 7: "
+        "the run ended done but its own estimate of its error (summary.json 'fidelity') is "
+        "beyond fidelity.tolerance, flagged OUT OF TOLERANCE; 130: interrupted.",
     )
     parser.add_argument("mode", choices=RUN_MODES)
     parser.add_argument("--clock", choices=CLOCK_MODES, default=ClockMode.REALTIME.value)

@@ -19,9 +19,11 @@
 
 Exit code: 0 when the run ended ``done`` and every node exited 0; 1 on a fault, a node death or a
 node that had to be killed; 6 when an e-stop ended it (``estopped``, the caller named in the
-reason); 130 on Ctrl-C / SIGTERM: a running run is stopped as at its end (``/supervisor/stop``,
-back to neutral, waited for until ``done``, reason ``interrupted (Ctrl-C): ...``), then the same
-orderly shutdown; a second signal during that stop brakes with the e-stop.
+reason); 7 when it ended ``done`` but its own estimate of its error is beyond
+``fidelity.tolerance`` (the summary's ``fidelity``, flagged ``OUT OF TOLERANCE``); 130 on Ctrl-C /
+SIGTERM: a running run is stopped as at its end (``/supervisor/stop``, back to neutral, waited for
+until ``done``, reason ``interrupted (Ctrl-C): ...``), then the same orderly shutdown; a second
+signal during that stop brakes with the e-stop.
 
 Transport (:mod:`.transport`): every node, and the launcher's own rclpy node, gets a Fast DDS
 profile binding loopback and shared memory only (``--peers`` and ``--interface``: also that

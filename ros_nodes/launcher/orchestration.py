@@ -1,7 +1,7 @@
 """One run end to end: :class:`Launch`'s phases under signal handlers, the report, the exit code.
 
 Exit codes are those of :mod:`ros_nodes.launcher` (0 done, 1 fault or failure, 6 estopped,
-130 interrupted).
+7 done but out of tolerance, 130 interrupted).
 """
 
 from __future__ import annotations
@@ -19,6 +19,18 @@ from sim_core.errors import HybridTunnelError
 ESTOPPED_EXIT_CODE = 6
 """Exit code of a run that ended ``estopped`` (braked to rest by ``/supervisor/estop``) with
 every node exiting cleanly: not a success, and not a fault either."""
+
+OUT_OF_TOLERANCE_EXIT_CODE = 7
+"""Exit code of a run that ended ``done`` with every node exiting cleanly, but whose own estimate
+of its root-moment error (the summary's ``fidelity``, :mod:`sim_core.run.fidelity`) is beyond
+``fidelity.tolerance``: the run's printout flags it ``OUT OF TOLERANCE``. The same code as
+``simulate hybrid``'s for such a run."""
+
+
+def out_of_tolerance(summary: dict[str, Any] | None) -> bool:
+    """Whether a run's summary carries a fidelity estimate beyond its tolerance."""
+    fidelity = (summary or {}).get("fidelity") or {}
+    return bool(fidelity) and not fidelity["within_tolerance"]
 
 
 def launch(options: RunOptions, printer: Callable[[str], None] = print) -> int:
@@ -86,4 +98,12 @@ def launch(options: RunOptions, printer: Callable[[str], None] = print) -> int:
 
             printer(f"run ended in fault: {final_reason(run)}")
         return 1
-    return 0 if summary is not None or not options.report else 1
+    if summary is None and options.report:
+        return 1
+    if out_of_tolerance(summary):
+        printer(
+            f"run ended done but out of tolerance (exit {OUT_OF_TOLERANCE_EXIT_CODE}): its own "
+            "estimate of its error is beyond fidelity.tolerance (summary.json 'fidelity')"
+        )
+        return OUT_OF_TOLERANCE_EXIT_CODE
+    return 0

@@ -24,8 +24,10 @@ run (the denominator the free flight's peak as the run sees it: what was measure
 estimated error), and the same for heave and pitch. Every axis and figure is updated
 each tick; the **verdict** compares the root moment's estimate with the run's tolerance
 (``fidelity.tolerance``), and the detector latches a fault once the estimate exceeds
-``fidelity.fault_bound`` while the root moment has grown beyond ``fidelity.moment_floor_nm`` (so
-the start of a run, with nothing yet to compare, cannot trip it).
+``fidelity.fault_bound``. Until the root moment has grown beyond ``fidelity.moment_floor_nm``
+the root-moment estimate is 0: the start of a run, or a run too short to see its gust, has
+nothing to compare (its normalisation would divide round-off by round-off), so it can neither
+trip the fault nor be flagged.
 
 Like the synchronisation watchdog, the estimator watches the loop only while it is closed: a stop
 or a brake (the supervisor's command no longer ``track``) freezes it (:meth:`pause`).
@@ -73,8 +75,8 @@ class FidelityConfig(Validated):
     )
     moment_floor_nm: float = param(
         0.05,
-        description="the root moment must have moved by this much before the fault bound "
-        "applies (nothing to compare before)",
+        description="the root moment must have moved by this much before the estimate "
+        "judges the run and the fault bound applies (nothing to compare before: estimate 0)",
         unit="N m",
         ge=0,
     )
@@ -220,8 +222,9 @@ class FidelityEstimator:
 
     @property
     def root_moment(self) -> float:
-        """Estimated normalised peak error of the root bending moment (0 before any moment)."""
-        if self.peak_moment_nm <= 0.0:
+        """Estimated normalised peak error of the root bending moment (0 until the root moment
+        has moved by ``moment_floor_nm``: nothing to compare before)."""
+        if self.peak_moment_nm <= self.config.moment_floor_nm:
             return 0.0
         return self.peak_moment_error_nm / self.peak_moment_nm
 
