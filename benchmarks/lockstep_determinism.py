@@ -26,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from msgs_py.bag import control_payloads
+from msgs_py.bag.reader import control_payloads
 
 REPO = Path(__file__).resolve().parent.parent
 CLI = (sys.executable, "-m", "ros_nodes.cli.main")

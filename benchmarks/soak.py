@@ -62,7 +62,7 @@ def bag_stamps(bag: Path) -> tuple[dict[str, set[int]], dict[str, int], list[Any
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    from msgs_py.bag import mcap_file
+    from msgs_py.bag.reader import mcap_file
 
     stamps: dict[str, set[int]] = defaultdict(set)
     counts: dict[str, int] = defaultdict(int)

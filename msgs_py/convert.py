@@ -6,7 +6,7 @@ nanoseconds (``stamp_ns``) on the node's clock, converted exactly to and from
 
 Importing this module imports the generated message classes of common_interfaces, which do not
 import rclpy (checked by ``tests/test_msgs_convert.py``); serialization stays in ``ros_nodes``
-(``rclpy.serialization``) or goes through :mod:`msgs_py.bag` (mcap_ros2).
+(``rclpy.serialization``) or goes through :mod:`msgs_py.bag.writer` (mcap_ros2).
 
 Reading functions (``*_from_msg``) are duck-typed: they accept the rclpy message classes and the
 objects decoded from a bag by ``mcap_ros2`` alike (same field names, lists instead of arrays). They

@@ -19,7 +19,7 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
 from msgs_py import convert, qos, topics
-from msgs_py.bag_arrays import BagArrays, read_bag_arrays
+from msgs_py.bag.arrays import BagArrays, read_bag_arrays
 from ros_nodes import base
 from ros_nodes.tunables import Tunables
 from sim_core.config.node_options import BagPlayerOptions

@@ -3,7 +3,7 @@
 One raw subscription per topic (the project topics of :mod:`msgs_py.topics`, including
 ``/rosout``, ``/diagnostics``, ``/clock`` and the supervisor's setpoint command), each with
 the topic's QoS and a deep history (:func:`msgs_py.qos.deepened`). The CDR bytes go unchanged
-to :meth:`msgs_py.bag.BagWriter.write_serialized`: log time is the receive time on the node's
+to :meth:`msgs_py.bag.writer.BagWriter.write_serialized`: log time is the receive time on the node's
 clock (sim time in lockstep), publish time the sender's source timestamp. The run config text and
 the software version are stored in the bag. The bag is finalised (summary, index,
 ``metadata.yaml``) when the node is closed, which :func:`ros_nodes.base.main` does on SIGINT and
@@ -23,7 +23,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 from msgs_py import convert, qos, topics
-from msgs_py.bag import BagWriter
+from msgs_py.bag.writer import BagWriter
 from ros_nodes import base, names
 from ros_nodes.tunables import Tunables
 from sim_core import __version__

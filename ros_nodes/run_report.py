@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from msgs_py import topics
-from msgs_py.bag import is_finished, mcap_file, read_bag
+from msgs_py.bag.reader import is_finished, read_bag
 from ros_nodes import names, run_plots
 from ros_nodes.figures import render
 from sim_core.run.fidelity import fidelity_summary, judged
@@ -60,7 +60,7 @@ def read_run(bag: Path) -> dict[str, Any]:
     """Per-topic arrays of a bag: stamps, positions, wrench moments, publish times."""
     series: dict[str, dict[str, list[Any]]] = {}
 
-    def add(topic: str, stamp_ns: int, publish_ns: int | None, message: Any) -> None:
+    def add(topic: str, stamp_ns: int, publish_ns: int, message: Any) -> None:
         entry = series.setdefault(
             topic, {"stamp": [], "publish": [], "value": [], "log": [], "count": 0}
         )
@@ -84,17 +84,8 @@ def read_run(bag: Path) -> dict[str, Any]:
         entry["publish"].append(publish_ns)
         entry["log"].append(stamp_ns)
 
-    if is_finished(bag):
-        from mcap.reader import make_reader
-        from mcap_ros2.decoder import DecoderFactory
-
-        with mcap_file(bag).open("rb") as stream:
-            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-            for _, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
-                add(channel.topic, message.log_time, message.publish_time, decoded)
-    else:
-        for record in read_bag(bag):
-            add(record.topic, record.stamp_ns, None, record.message)
+    for record in read_bag(bag):
+        add(record.topic, record.stamp_ns, record.publish_ns, record.message)
     return series
 
 

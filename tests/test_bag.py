@@ -1,4 +1,4 @@
-"""Bags: written by msgs_py.bag, read back by rosbags and by the mcap reader; SIGKILL survival."""
+"""Bags: written by msgs_py.bag.writer, read back by rosbags and mcap's reader; SIGKILL survival."""
 
 from __future__ import annotations
 
@@ -15,9 +15,19 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 from std_msgs.msg import String
 
-from msgs_py import bag, convert, qos, schemas, topics
+from msgs_py import convert, qos, schemas, topics
+from msgs_py.bag.layout import CONFIG_ATTACHMENT, METADATA_FILE, RUN_METADATA_NAME
+from msgs_py.bag.reader import (
+    control_payloads,
+    is_finished,
+    mcap_file,
+    read_bag,
+    read_metadata,
+    read_run_info,
+)
+from msgs_py.bag.writer import BagStreamWriter, BagWriter
 from sim_core.errors import DataError
-from tests.killed_writer import killed_bag
+from tests.killed_writer import PUBLISH_DELAY_NS, killed_bag
 
 REPO = Path(__file__).resolve().parents[1]
 N_STEPS = 400
@@ -42,8 +52,8 @@ def _write_run(path: Path) -> dict[str, int]:
     wrench_encoder = serialize_dynamic(
         topics.WRENCH_STAMPED, schemas.schema_text(topics.WRENCH_STAMPED)
     )[topics.WRENCH_STAMPED]
-    with bag.BagWriter(path, config_text=CONFIG_TEXT, software_version="9.9.9") as writer:
-        assert (path / bag.METADATA_FILE).is_file(), "metadata.yaml must exist from the start"
+    with BagWriter(path, config_text=CONFIG_TEXT, software_version="9.9.9") as writer:
+        assert (path / METADATA_FILE).is_file(), "metadata.yaml must exist from the start"
         for step in range(N_STEPS):
             stamp = _stamp(step)
             wrench_msg = convert.wrench_to_msg(_wrench(step), stamp)
@@ -133,13 +143,18 @@ def _check_values(topic: str, stamp_ns: int, message: Any, steps: dict[str, int]
 
 def test_mcap_reader_round_trip(run_bag: tuple[Path, dict[str, int]]) -> None:
     path, counts = run_bag
-    assert bag.is_finished(path)
+    assert is_finished(path)
     steps = dict.fromkeys(counts, 0)
     read_counts = dict.fromkeys(counts, 0)
     other: dict[str, list[Any]] = {topics.DIAGNOSTICS: [], topics.ROSOUT: [], "state": []}
-    for topic, stamp_ns, message in bag.read_bag(path):
+    publish: dict[str, int] = {}
+    for topic, stamp_ns, message, publish_ns in read_bag(path):
         read_counts[topic] += 1
         _check_values(topic, stamp_ns, message, steps)
+        if topic == topics.SUPERVISOR_STATE:
+            publish[message.data] = publish_ns
+        else:
+            assert publish_ns == stamp_ns, f"{topic}: no publish time given, so the log time"
         if topic == topics.DIAGNOSTICS:
             other[topic].append(convert.diagnostic_from_msg(message.status[0]))
         elif topic == topics.ROSOUT:
@@ -147,6 +162,7 @@ def test_mcap_reader_round_trip(run_bag: tuple[Path, dict[str, int]]) -> None:
         elif topic == topics.SUPERVISOR_STATE:
             other["state"].append(message.data)
     assert read_counts == counts
+    assert publish == {"DONE": _stamp(N_STEPS), "IDLE": _stamp(0)}, "the publish times as written"
     assert [r.message for r in other[topics.DIAGNOSTICS]] == ["step 0", "step 100", "step 200",
                                                             "step 300"]  # fmt: skip
     assert other[topics.DIAGNOSTICS][1].level == convert.DiagnosticLevel.WARN
@@ -157,7 +173,7 @@ def test_mcap_reader_round_trip(run_bag: tuple[Path, dict[str, int]]) -> None:
 
 def test_mcap_file_follows_the_ros2_profile(run_bag: tuple[Path, dict[str, int]]) -> None:
     path, counts = run_bag
-    with bag.mcap_file(path).open("rb") as stream:
+    with mcap_file(path).open("rb") as stream:
         reader = make_reader(stream)
         assert reader.get_header().profile == "ros2"
         summary = reader.get_summary()
@@ -178,14 +194,14 @@ def test_mcap_file_follows_the_ros2_profile(run_bag: tuple[Path, dict[str, int]]
             assert offered == [qos.to_rosbag2_dict(qos.qos_for(topic))]
             assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
-        assert metadata[bag.RUN_METADATA_NAME]["software_version"] == "9.9.9"
+        assert metadata[RUN_METADATA_NAME]["software_version"] == "9.9.9"
         assert yaml.safe_load(metadata["rosbag2"]["serialized_metadata"])["message_count"] == sum(
             counts.values()
         )
         attachments = {a.name: a for a in reader.iter_attachments()}
-        assert attachments[bag.CONFIG_ATTACHMENT].data.decode() == CONFIG_TEXT
-        assert attachments[bag.CONFIG_ATTACHMENT].media_type == "application/yaml"
-    info, config = bag.read_run_info(path)
+        assert attachments[CONFIG_ATTACHMENT].data.decode() == CONFIG_TEXT
+        assert attachments[CONFIG_ATTACHMENT].media_type == "application/yaml"
+    info, config = read_run_info(path)
     assert config == CONFIG_TEXT and info["software_version"] == "9.9.9"
 
 
@@ -240,19 +256,19 @@ def test_rosbags_reads_the_bag(run_bag: tuple[Path, dict[str, int]]) -> None:
 def test_control_payloads_are_the_control_topics_with_a_resend_once(tmp_path: Path) -> None:
     path = tmp_path / "resent"
     wrench = [b"\x00\x01\x00\x00" + bytes([k]) * 8 for k in range(3)]
-    with bag.BagWriter(path) as writer:
+    with BagWriter(path) as writer:
         # a lockstep re-send (same bytes again), then the same bytes after another sample
         for data in (wrench[0], wrench[0], wrench[1], wrench[0], wrench[2], wrench[2]):
             writer.write_serialized(topics.BALANCE_WRENCH, _stamp(0), data)
         writer.write_serialized(topics.CLOCK_TOPIC, _stamp(0), b"\x00\x01\x00\x00" + bytes(8))
-    found = bag.control_payloads(path)
+    found = control_payloads(path)
     assert set(found) == set(qos.CONTROL_TOPICS)
     assert found[topics.BALANCE_WRENCH] == [wrench[0], wrench[1], wrench[0], wrench[2]]
     assert found[topics.PLATFORM_SETPOINT] == []
 
 
 def test_writer_rejects_misuse(tmp_path: Path) -> None:
-    with bag.BagWriter(tmp_path / "a") as writer:
+    with BagWriter(tmp_path / "a") as writer:
         with pytest.raises(DataError, match="add_topic"):
             writer.write_serialized("/not/ours", 0, b"")
         with pytest.raises(DataError, match="cannot encode"):
@@ -260,13 +276,13 @@ def test_writer_rejects_misuse(tmp_path: Path) -> None:
         writer.add_topic("/extra/wrench", topics.WRENCH_STAMPED, qos.CONTROL)
         with pytest.raises(DataError, match="already"):
             writer.add_topic("/extra/wrench")
-        metadata = bag.read_metadata(tmp_path / "a")
+        metadata = read_metadata(tmp_path / "a")
         assert [t["topic_metadata"]["name"] for t in metadata["topics_with_message_count"]] == [
             topics.BALANCE_WRENCH,
             "/extra/wrench",
         ], "metadata.yaml lists topics as they are added"
     with pytest.raises(DataError, match="exists already"):
-        bag.BagWriter(tmp_path / "a")
+        BagWriter(tmp_path / "a")
     with pytest.raises(DataError, match="closed"):
         writer.write_serialized(topics.BALANCE_WRENCH, 0, b"")
 
@@ -277,18 +293,18 @@ def test_writer_adopts_an_empty_directory_and_refuses_one_with_anything_in_it(
     """A run's directory is made empty (atomically) by its launcher; the recorder's bag goes in
     it. Anything already there is never overwritten."""
     (tmp_path / "run").mkdir()
-    with bag.BagWriter(tmp_path / "run") as writer:
+    with BagWriter(tmp_path / "run") as writer:
         writer.write_serialized(topics.BALANCE_WRENCH, 0, b"\x00\x01\x00\x00" + bytes(8))
-    assert bag.is_finished(tmp_path / "run")
+    assert is_finished(tmp_path / "run")
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("mine")
     with pytest.raises(DataError, match="exists already and is not empty"):
-        bag.BagWriter(tmp_path / "other")
+        BagWriter(tmp_path / "other")
     assert [p.name for p in (tmp_path / "other").iterdir()] == ["notes.txt"]
 
 
 def test_time_based_flush_makes_every_message_durable(tmp_path: Path) -> None:
-    with bag.BagWriter(tmp_path / "b", flush_interval_ns=0) as writer:
+    with BagWriter(tmp_path / "b", flush_interval_ns=0) as writer:
         for step in range(5):
             writer.write_message(topics.CLOCK_TOPIC, _stamp(step), convert.clock_to_msg(step))
             assert writer.durable_message_count == step + 1
@@ -297,18 +313,19 @@ def test_time_based_flush_makes_every_message_durable(tmp_path: Path) -> None:
 def test_bag_survives_sigkill(tmp_path: Path) -> None:
     path = tmp_path / "killed"
     durable = killed_bag(path, 2000, config_text="killed: true\n")
-    assert not bag.is_finished(path), "a killed writer cannot have written the footer"
-    records = list(bag.read_bag(path))
+    assert not is_finished(path), "a killed writer cannot have written the footer"
+    records = list(read_bag(path))
     assert len(records) >= durable, f"read {len(records)} messages, {durable} were durable"
-    for index, (topic, stamp_ns, message) in enumerate(records):
+    for index, (topic, stamp_ns, message, publish_ns) in enumerate(records):
         assert topic == topics.BALANCE_WRENCH
         assert stamp_ns == 1_000_000_000 + index * 1_000_000
+        assert publish_ns == stamp_ns + PUBLISH_DELAY_NS, "a killed bag's publish times are read"
         assert message.wrench.force.x == index
-    metadata = bag.read_metadata(path)
+    metadata = read_metadata(path)
     assert metadata["topics_with_message_count"][0]["topic_metadata"]["name"] == (
         topics.BALANCE_WRENCH
     )
-    info, config = bag.read_run_info(path)
+    info, config = read_run_info(path)
     assert config == "killed: true\n" and "software_version" in info
 
 
@@ -316,16 +333,16 @@ def test_truncated_file_yields_a_prefix_of_the_messages(
     run_bag: tuple[Path, dict[str, int]], tmp_path: Path
 ) -> None:
     """A file cut at any byte (a kill in the middle of a write) reads as a prefix, no error."""
-    source = bag.mcap_file(run_bag[0]).read_bytes()
-    full = [(topic, stamp) for topic, stamp, _ in bag.read_bag(run_bag[0])]
+    source = mcap_file(run_bag[0]).read_bytes()
+    full = [(topic, stamp) for topic, stamp, *_ in read_bag(run_bag[0])]
     rng = np.random.default_rng(7)
     cuts = sorted({*rng.integers(8, len(source), size=25).tolist(), 8, 9, len(source) - 1})
     previous = 0
     for cut in cuts:
         target = tmp_path / f"cut_{cut}.mcap"
         target.write_bytes(source[:cut])
-        assert not bag.is_finished(target)
-        got = [(topic, stamp) for topic, stamp, _ in bag.read_bag(target)]
+        assert not is_finished(target)
+        got = [(topic, stamp) for topic, stamp, *_ in read_bag(target)]
         assert got == full[: len(got)], f"cut at byte {cut}: not a prefix"
         assert len(got) >= previous, f"cut at byte {cut}: fewer messages than a shorter cut"
         previous = len(got)
@@ -336,14 +353,14 @@ def test_truncated_file_yields_a_prefix_of_the_messages(
 def test_stream_writer_writes_what_the_plain_mcap_writer_writes(
     tmp_path: Path, ours: str, theirs: str
 ) -> None:
-    """``msgs_py.mcap_stream.McapStreamWriter`` (chunk indexes spilled to a file) must leave the
+    """``msgs_py.bag.mcap_writer.McapStreamWriter`` (chunk indexes spilled to a file) must leave the
     stream byte-for-byte as mcap's own writer makes it, every chunk indexed."""
     import io
 
     from mcap.reader import make_reader
     from mcap.writer import CompressionType, Writer
 
-    from msgs_py.mcap_stream import McapStreamWriter
+    from msgs_py.bag.mcap_writer import McapStreamWriter
 
     def write(writer: Any) -> None:
         writer.start(profile="ros2", library="test")
@@ -378,7 +395,7 @@ def test_bag_stream_writer_round_trips_through_bytesio() -> None:
     from mcap_ros2.decoder import DecoderFactory
 
     stream = io.BytesIO()
-    writer = bag.BagStreamWriter(stream, config_text=CONFIG_TEXT, software_version="9.9.9")
+    writer = BagStreamWriter(stream, config_text=CONFIG_TEXT, software_version="9.9.9")
     for k in range(5):
         writer.write_message(topics.CLOCK_TOPIC, _stamp(k), {"clock": {"sec": k, "nanosec": 7}})
     writer.close()
@@ -386,8 +403,8 @@ def test_bag_stream_writer_round_trips_through_bytesio() -> None:
     clocks = [(m.log_time, d.clock.sec) for _, _, m, d in reader.iter_decoded_messages()]
     assert clocks == [(_stamp(k), k) for k in range(5)]
     metadata = {r.name: r.metadata for r in reader.iter_metadata()}
-    assert metadata[bag.RUN_METADATA_NAME]["software_version"] == "9.9.9"
-    assert [a.name for a in reader.iter_attachments()] == [bag.CONFIG_ATTACHMENT]
+    assert metadata[RUN_METADATA_NAME]["software_version"] == "9.9.9"
+    assert [a.name for a in reader.iter_attachments()] == [CONFIG_ATTACHMENT]
     assert writer.bag_info()["message_count"] == 5
 
 
@@ -399,7 +416,7 @@ def test_recorder_memory_does_not_grow_with_the_number_of_chunks(tmp_path: Path)
     """
     import tracemalloc
 
-    writer = bag.BagWriter(tmp_path / "long", chunk_size_bytes=256, flush_interval_ns=None)
+    writer = BagWriter(tmp_path / "long", chunk_size_bytes=256, flush_interval_ns=None)
     payload = bytes(120)
 
     def write(count: int) -> None:
@@ -422,4 +439,4 @@ def test_recorder_memory_does_not_grow_with_the_number_of_chunks(tmp_path: Path)
     chunks = summary.statistics.chunk_count * 8 // 10  # those written while traced
     assert chunks > 2_000
     assert grown < 16 * chunks, f"{grown} B grown over {chunks} chunks"
-    assert sum(1 for _ in bag.read_bag(tmp_path / "long")) == 10_000
+    assert sum(1 for _ in read_bag(tmp_path / "long")) == 10_000

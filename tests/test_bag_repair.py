@@ -25,7 +25,12 @@ from mcap.stream_reader import breakup_chunk
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
-from msgs_py import bag, bag_repair, convert, topics
+from msgs_py import convert, topics
+from msgs_py.bag import repair
+from msgs_py.bag.layout import METADATA_FILE
+from msgs_py.bag.reader import mcap_file, read_metadata, read_run_info
+from msgs_py.bag.scan import MAGIC
+from msgs_py.bag.writer import BagWriter
 from ros_nodes.cli.main import main
 from sim_core.errors import DataError
 from tests.killed_writer import killed_bag
@@ -44,7 +49,7 @@ def _stamp(step: int) -> int:
 @pytest.fixture(scope="module")
 def source(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("repair") / "run"
-    with bag.BagWriter(path, config_text=CONFIG_TEXT, chunk_size_bytes=4096) as writer:
+    with BagWriter(path, config_text=CONFIG_TEXT, chunk_size_bytes=4096) as writer:
         for step in range(N_STEPS):
             stamp = _stamp(step)
             writer.write_message(
@@ -63,7 +68,7 @@ def source(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def _raw(path: Path) -> list[RawMessage]:
     """Every message of a finished bag through the mcap reader's index, in file order."""
-    with bag.mcap_file(path).open("rb") as stream:
+    with mcap_file(path).open("rb") as stream:
         reader = make_reader(stream)
         assert reader.get_summary() is not None, f"{path}: no summary"
         return [
@@ -85,7 +90,7 @@ def _rosbags(path: Path) -> list[tuple[str, int, bytes]]:
 
 
 def _chunks(path: Path) -> list[ChunkIndex]:
-    with bag.mcap_file(path).open("rb") as stream:
+    with mcap_file(path).open("rb") as stream:
         summary = make_reader(stream).get_summary()
     assert summary is not None
     return sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
@@ -93,7 +98,7 @@ def _chunks(path: Path) -> list[ChunkIndex]:
 
 def _chunk_messages(path: Path, index: ChunkIndex) -> list[Message]:
     """The messages inside one chunk, by the mcap library's own chunk reader."""
-    data = bag.mcap_file(path).read_bytes()
+    data = mcap_file(path).read_bytes()
     body = data[index.chunk_start_offset + 9 : index.chunk_start_offset + index.chunk_length]
     chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
     return [r for r in breakup_chunk(chunk) if isinstance(r, Message)]
@@ -101,7 +106,7 @@ def _chunk_messages(path: Path, index: ChunkIndex) -> list[Message]:
 
 def _keys(path: Path, indexes: list[ChunkIndex]) -> set[tuple[str, int, int]]:
     """(topic, log time, sequence) of every message in the given chunks of a finished bag."""
-    with bag.mcap_file(path).open("rb") as stream:
+    with mcap_file(path).open("rb") as stream:
         summary = make_reader(stream).get_summary()
     assert summary is not None
     topic_of = {c.id: c.topic for c in summary.channels.values()}
@@ -124,13 +129,13 @@ def _damaged_copy(source: Path, tmp_path: Path, name: str) -> tuple[Path, Path]:
 
 def _assert_recovered(
     damaged: Path, tmp_path: Path, expected: list[RawMessage]
-) -> bag_repair.BagReport:
+) -> repair.BagReport:
     out = tmp_path / "fixed"
-    report, copy = bag_repair.recover_bag(damaged, out)
-    assert copy.status == bag_repair.INTACT, copy.format()
+    report, copy = repair.recover_bag(damaged, out)
+    assert copy.status == repair.INTACT, copy.format()
     assert _raw(out) == expected, "the copy holds exactly the readable messages, in order"
     assert _rosbags(out) == [(t, stamp, data) for t, stamp, _, _, data in expected]
-    info = bag.read_metadata(out)
+    info = read_metadata(out)
     assert info["message_count"] == len(expected)
     counts = {
         t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]
@@ -142,7 +147,7 @@ def _assert_recovered(
         assert info["starting_time"]["nanoseconds_since_epoch"] == first
         assert info["duration"]["nanoseconds"] == last - first
     assert info["relative_file_paths"] == ["fixed_0.mcap"]
-    run_info, config = bag.read_run_info(out)
+    run_info, config = read_run_info(out)
     assert config == CONFIG_TEXT and "software_version" in run_info
     return report
 
@@ -151,8 +156,8 @@ def _assert_recovered(
 
 
 def test_intact_bag(source: Path, tmp_path: Path) -> None:
-    report = bag_repair.check_bag(source)
-    assert report.status == bag_repair.INTACT and report.exit_code == 0, report.format()
+    report = repair.check_bag(source)
+    assert report.status == repair.INTACT and report.exit_code == 0, report.format()
     assert report.finished and report.summary_ok
     assert report.n_chunks == report.n_chunks_intact == len(_chunks(source)) > 10
     assert report.first_corrupt_offset is None and report.truncated_at is None
@@ -162,12 +167,12 @@ def test_intact_bag(source: Path, tmp_path: Path) -> None:
         topics.DIAGNOSTICS: N_STEPS // 50,
     }
     _assert_recovered(source, tmp_path, _raw(source))
-    assert bag.read_metadata(tmp_path / "fixed")["custom_data"]["recovered_from"] == str(source)
+    assert read_metadata(tmp_path / "fixed")["custom_data"]["recovered_from"] == str(source)
 
 
 def test_bare_mcap_file_is_checked_without_metadata(source: Path) -> None:
-    report = bag_repair.check_bag(bag.mcap_file(source))
-    assert report.status == bag_repair.INTACT and not report.metadata_problems
+    report = repair.check_bag(mcap_file(source))
+    assert report.status == repair.INTACT and not report.metadata_problems
 
 
 # --- damaged ------------------------------------------------------------------------------------
@@ -179,8 +184,8 @@ def test_truncated_bag(source: Path, tmp_path: Path) -> None:
     cut_chunk = chunks[5]
     data = file.read_bytes()
     file.write_bytes(data[: cut_chunk.chunk_start_offset + cut_chunk.chunk_length // 2])
-    report = bag_repair.check_bag(damaged)
-    assert report.status == bag_repair.DAMAGED and report.exit_code == 1
+    report = repair.check_bag(damaged)
+    assert report.status == repair.DAMAGED and report.exit_code == 1
     assert not report.finished
     assert report.truncated_at == report.first_corrupt_offset == cut_chunk.chunk_start_offset
     assert report.n_chunks_intact == 5
@@ -201,8 +206,8 @@ def test_corrupt_chunk_is_skipped_and_reported(source: Path, tmp_path: Path) -> 
     middle = target.chunk_start_offset + target.chunk_length // 2
     data[middle : middle + 4] = bytes(b ^ 0xFF for b in data[middle : middle + 4])
     file.write_bytes(data)
-    report = bag_repair.check_bag(damaged)
-    assert report.status == bag_repair.DAMAGED, report.format()
+    report = repair.check_bag(damaged)
+    assert report.status == repair.DAMAGED, report.format()
     assert report.finished and report.summary_ok
     assert report.n_chunks == len(chunks) and report.n_chunks_intact == len(chunks) - 1
     assert report.first_corrupt_offset == target.chunk_start_offset
@@ -226,8 +231,8 @@ def test_corrupt_first_chunk_takes_channels_from_the_summary(source: Path, tmp_p
     data = bytearray(file.read_bytes())
     data[first.chunk_start_offset + first.chunk_length - 10] ^= 0x5A
     file.write_bytes(data)
-    report = bag_repair.check_bag(damaged)
-    assert report.status == bag_repair.DAMAGED
+    report = repair.check_bag(damaged)
+    assert report.status == repair.DAMAGED
     assert any("from the summary" in text for text in report.reconstructed_channels)
     original = _raw(source)
     expected = _without(original, _keys(source, [first]))
@@ -242,8 +247,8 @@ def test_broken_framing_resynchronises_on_the_next_chunk(source: Path, tmp_path:
     data = bytearray(file.read_bytes())
     data[target.chunk_start_offset] = 0x00  # the chunk's opcode: the record framing is lost
     file.write_bytes(data)
-    report = bag_repair.check_bag(damaged)
-    assert report.status == bag_repair.DAMAGED
+    report = repair.check_bag(damaged)
+    assert report.status == repair.DAMAGED
     (problem,) = report.corrupt
     assert problem.offset == target.chunk_start_offset and "framing" in problem.reason
     expected = _without(_raw(source), _keys(source, [target]))
@@ -253,9 +258,9 @@ def test_broken_framing_resynchronises_on_the_next_chunk(source: Path, tmp_path:
 
 def test_missing_metadata_yaml_is_regenerated(source: Path, tmp_path: Path) -> None:
     damaged, _ = _damaged_copy(source, tmp_path, "nometa")
-    (damaged / bag.METADATA_FILE).unlink()
-    report = bag_repair.check_bag(damaged)
-    assert report.status == bag_repair.DAMAGED and report.metadata_problems == ["missing"]
+    (damaged / METADATA_FILE).unlink()
+    report = repair.check_bag(damaged)
+    assert report.status == repair.DAMAGED and report.metadata_problems == ["missing"]
     _assert_recovered(damaged, tmp_path, _raw(source))
 
 
@@ -274,15 +279,15 @@ def test_unreadable_files(tmp_path: Path, content: bytes, expected: str) -> None
     path = tmp_path / "bad.mcap"
     path.write_bytes(content)
     with pytest.raises(DataError, match=expected):
-        bag_repair.check_bag(path)
+        repair.check_bag(path)
     with pytest.raises(DataError, match=expected):
-        bag_repair.recover_bag(path, tmp_path / "out")
+        repair.recover_bag(path, tmp_path / "out")
     assert not (tmp_path / "out").exists()
 
 
 def test_missing_bag(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="no bag at"):
-        bag_repair.check_bag(tmp_path / "nothing")
+        repair.check_bag(tmp_path / "nothing")
 
 
 # --- a writer killed with SIGKILL ---------------------------------------------------------------
@@ -304,15 +309,15 @@ def _first_chunk_offset(data: bytes) -> int:
 def test_bag_of_a_killed_writer(tmp_path: Path) -> None:
     path = tmp_path / "killed"
     durable = _killed_bag(path, 1500)
-    report = bag_repair.check_bag(path)
-    assert report.status == bag_repair.DAMAGED and not report.finished
+    report = repair.check_bag(path)
+    assert report.status == repair.DAMAGED and not report.finished
     assert report.messages_readable >= durable
     assert any(
         f"messages, {report.messages_readable} are readable" in text
         for text in report.metadata_problems
     ), report.metadata_problems
     out = tmp_path / "fixed"
-    bag_repair.recover_bag(path, out)
+    repair.recover_bag(path, out)
     recovered = _rosbags(out)
     assert len(recovered) == report.messages_readable
     store = get_typestore(Stores.ROS2_JAZZY)
@@ -326,18 +331,18 @@ def test_bag_of_a_killed_writer(tmp_path: Path) -> None:
 
     # the same killed bag with its first chunk (schema and channel records) destroyed: there is no
     # summary, so the channels come from metadata.yaml, in the order BagWriter registered them
-    data = bytearray(bag.mcap_file(path).read_bytes())
+    data = bytearray(mcap_file(path).read_bytes())
     first_offset = _first_chunk_offset(bytes(data))
     data[first_offset + 60] ^= 0xFF
     broken = tmp_path / "broken"
     shutil.copytree(path, broken)
-    bag.mcap_file(broken).write_bytes(data)
-    report = bag_repair.check_bag(broken)
-    assert report.status == bag_repair.DAMAGED
+    mcap_file(broken).write_bytes(data)
+    report = repair.check_bag(broken)
+    assert report.status == repair.DAMAGED
     assert report.first_corrupt_offset == first_offset
     assert any("from metadata.yaml" in text for text in report.reconstructed_channels)
     out2 = tmp_path / "fixed2"
-    bag_repair.recover_bag(broken, out2)
+    repair.recover_bag(broken, out2)
     again = _rosbags(out2)
     assert 0 < len(again) < len(recovered)
     assert again == recovered[len(recovered) - len(again) :], "all but the first chunk"
@@ -381,7 +386,7 @@ def test_command_line(source: Path, tmp_path: Path, capsys: pytest.CaptureFixtur
 def uncompressed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A bag whose chunks are stored uncompressed: a changed byte decompresses as well as ever."""
     path = tmp_path_factory.mktemp("crc") / "run"
-    with bag.BagWriter(
+    with BagWriter(
         path, config_text=CONFIG_TEXT, chunk_size_bytes=4096, compression="none"
     ) as writer:
         for step in range(300):
@@ -423,8 +428,8 @@ def test_a_changed_byte_in_an_uncompressed_chunk_is_caught_by_its_crc(
     offset = _message_data_offsets(bytes(data), target)[5]
     data[offset] ^= 0x01
     file.write_bytes(data)
-    report = bag_repair.check_bag(damaged)
-    assert report.status == bag_repair.DAMAGED, report.format()
+    report = repair.check_bag(damaged)
+    assert report.status == repair.DAMAGED, report.format()
     (problem,) = report.corrupt
     assert problem.offset == target.chunk_start_offset and "CRC mismatch" in problem.reason
 
@@ -437,14 +442,14 @@ def test_a_changed_byte_in_the_summary_is_caught_by_the_summary_crc(
     damaged, _ = _damaged_copy(uncompressed, tmp_path, "summary")
     file = damaged / "run_0.mcap"
     data = bytearray(file.read_bytes())
-    footer_body = len(data) - len(bag_repair.mcap_scan.MAGIC) - 20
+    footer_body = len(data) - len(MAGIC) - 20
     summary_start, _, _ = struct.unpack_from("<QQI", data, footer_body)
     where = data.index(b"float64", summary_start)
     data[where] = ord("g")
     file.write_bytes(data)
-    report = bag_repair.check_bag(damaged)
+    report = repair.check_bag(damaged)
     assert report.finished and not report.summary_ok, report.format()
-    assert report.status == bag_repair.DAMAGED and not report.corrupt, report.format()
+    assert report.status == repair.DAMAGED and not report.corrupt, report.format()
 
 
 def test_a_footer_whose_summary_start_is_not_the_summary_is_caught(
@@ -458,7 +463,7 @@ def test_a_footer_whose_summary_start_is_not_the_summary_is_caught(
     damaged, _ = _damaged_copy(uncompressed, tmp_path, "summary-start")
     file = damaged / "run_0.mcap"
     data = bytearray(file.read_bytes())
-    footer = len(data) - len(bag_repair.mcap_scan.MAGIC) - 29  # opcode, length, three fields
+    footer = len(data) - len(MAGIC) - 29  # opcode, length, three fields
     assert data[footer] == 0x02  # the Footer opcode
     (summary_start,) = struct.unpack_from("<Q", data, footer + 9)
     assert data[summary_start - 13] == 0x0F  # DataEnd (length 4) just before the summary
@@ -468,9 +473,9 @@ def test_a_footer_whose_summary_start_is_not_the_summary_is_caught(
     crc = zlib.crc32(bytes(data[moved : footer + 9 + 16]))
     struct.pack_into("<I", data, footer + 9 + 16, crc)
     file.write_bytes(data)
-    report = bag_repair.check_bag(damaged)
+    report = repair.check_bag(damaged)
     assert report.finished and not report.summary_ok, report.format()
-    assert report.status == bag_repair.DAMAGED, report.format()
+    assert report.status == repair.DAMAGED, report.format()
     assert "summary is damaged" in report.format(), report.format()
 
 
@@ -484,8 +489,8 @@ def test_an_unknown_record_with_nothing_after_it_is_reported_where_it_is(
     at = chunks[5].chunk_start_offset
     data = file.read_bytes()[:at]
     file.write_bytes(data + bytes([0xEE]) + struct.pack("<Q", 16) + bytes(16))
-    report = bag_repair.check_bag(damaged)
-    assert report.status == bag_repair.DAMAGED and not report.finished, report.format()
+    report = repair.check_bag(damaged)
+    assert report.status == repair.DAMAGED and not report.finished, report.format()
     (problem,) = report.corrupt
     assert problem.offset == at == report.first_corrupt_offset, report.format()
     assert problem.reason == "unknown record opcode 0xee; nothing readable after it"

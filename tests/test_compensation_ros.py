@@ -111,7 +111,7 @@ def test_lockstep_compensated_run_matches_offline_on_a_servo_hydraulic_rig(tmp_p
 
 
 def test_lockstep_adaptive_run_matches_offline_and_records_the_frozen_estimates(tmp_path) -> None:
-    from msgs_py.bag import read_bag
+    from msgs_py.bag.reader import read_bag
     from ros_nodes import names
 
     # stopped at 0.3 s, back at neutral (done) about 0.15 s later: compare past the stop

@@ -32,7 +32,7 @@ import pytest
 import yaml
 
 from msgs_py import convert, topics
-from msgs_py.bag import is_finished, read_bag
+from msgs_py.bag.reader import is_finished, read_bag
 from ros_nodes import names
 from tests.ros_harness import latest_run, start_cli
 

@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 from msgs_py import qos, topics
-from msgs_py.bag import is_finished, read_bag
+from msgs_py.bag.reader import is_finished, read_bag
 from ros_nodes import launcher, names
 from sim_core.config.run_config import load_run_config
 from sim_core.loop.platform_config import PlatformConfig
@@ -484,7 +484,7 @@ def test_envelope_check_catches_a_recorded_sample_outside(
 ) -> None:
     """The bag check itself: one measured sample beyond the envelope (plus noise) fails it."""
     from msgs_py import convert
-    from msgs_py.bag import BagWriter
+    from msgs_py.bag.writer import BagWriter
 
     bag = tmp_path / "bag"
     with BagWriter(bag) as writer:

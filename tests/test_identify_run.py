@@ -125,7 +125,7 @@ def test_a_record_that_cannot_tell_the_delay_from_the_servo_is_refused() -> None
 def test_identify_from_the_reference_bag(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     """``platform identify --bag bags/feedback``: the recorded run's platform (its config: 1 ms,
     full feedforward) is found, a pure delay of 1 ms, written as the platform model file."""
-    from msgs_py.bag_arrays import read_bag_arrays, recorded_config
+    from msgs_py.bag.arrays import read_bag_arrays, recorded_config
 
     recorded, _ = recorded_config(read_bag_arrays(BAGS / "feedback"))
     out = tmp_path / "id"

@@ -42,7 +42,7 @@ def test_importing_msgs_py_does_not_import_rclpy() -> None:
     code = (
         "import sys\n"
         "import msgs_py, msgs_py.topics, msgs_py.qos, msgs_py.convert, msgs_py.schemas\n"
-        "import msgs_py.bag, msgs_py.wire\n"
+        "import msgs_py.bag.writer, msgs_py.bag.reader, msgs_py.wire\n"
         "msgs_py.convert.wrench_to_msg([1, 2, 3, 4, 5, 6], 7)\n"
         "loaded = sorted(m for m in sys.modules if m == 'rclpy' or m.startswith('rclpy.'))\n"
         "print(','.join(loaded))\n"

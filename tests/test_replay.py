@@ -23,7 +23,7 @@ import pytest
 import yaml
 
 from msgs_py import topics
-from msgs_py.bag_arrays import read_bag_arrays, recorded_config, recorded_run
+from msgs_py.bag.arrays import read_bag_arrays, recorded_config, recorded_run
 from sim_core.config.run_config import RunConfig, run_config_from_mapping
 from sim_core.errors import DataError
 from sim_core.hybrid.builder import LoopBuilder
@@ -333,11 +333,11 @@ def test_bag_opens_with_mcap_reader_and_holds_its_provenance(bag: dict) -> None:
 
 def test_replay_modules_do_not_load_rclpy() -> None:
     code = (
-        "import sys, sim_core.studies.replay, msgs_py.bag_arrays\n"
+        "import sys, sim_core.studies.replay, msgs_py.bag.arrays\n"
         "sys.exit(1 if 'rclpy' in sys.modules else 0)\n"
     )
     result = subprocess.run([sys.executable, "-c", code], timeout=60, check=False, cwd=REPO)
-    assert result.returncode == 0, "sim_core.studies.replay / msgs_py.bag_arrays imported rclpy"
+    assert result.returncode == 0, "sim_core.studies.replay / msgs_py.bag.arrays imported rclpy"
 
 
 # --- (b) on ROS: the bag player feeds the live model node ------------------------------------

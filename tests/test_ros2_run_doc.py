@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 from msgs_py import qos, topics
-from msgs_py.bag import read_bag
+from msgs_py.bag.reader import read_bag
 from ros_nodes import launcher, names
 from tests.ros_harness import NodeSet, quiet_config_data
 

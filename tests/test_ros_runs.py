@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from msgs_py import qos, topics
-from msgs_py.bag import control_payloads, is_finished
+from msgs_py.bag.reader import control_payloads, is_finished
 from ros_nodes import names
 from tests.ros_harness import (
     NodeSet,

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from msgs_py import topics
-from msgs_py.bag import is_finished
+from msgs_py.bag.reader import is_finished
 from tests.ros_harness import latest_run, run_cli, start_cli
 
 pytestmark = pytest.mark.ros

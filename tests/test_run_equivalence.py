@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 from msgs_py import topics
-from msgs_py.bag import read_bag
+from msgs_py.bag.reader import read_bag
 from ros_nodes import names
 from tests.test_faults import Rig, _series, open_bag
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from msgs_py import topics
-from msgs_py.bag import is_finished
+from msgs_py.bag.reader import is_finished
 from ros_nodes import names
 from tests.ros_harness import kill_tree, latest_run, start_cli, wait_line
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from msgs_py import topics
-from msgs_py.bag import mcap_file
+from msgs_py.bag.reader import mcap_file
 from ros_nodes import names, run_plots, run_report
 
 REPO = Path(__file__).resolve().parent.parent

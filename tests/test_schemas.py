@@ -159,7 +159,7 @@ import sys
 from rclpy.serialization import deserialize_message, serialize_message
 from mcap_ros2._dynamic import serialize_dynamic
 from msgs_py import schemas
-from msgs_py.bag import _plain
+from msgs_py.bag.writer import _plain
 
 samples = json.loads(sys.stdin.read())
 report = {}

@@ -5,7 +5,7 @@ tree (mutmut writes its ``mutants/`` folder and cache there, never into the repo
 
     pip install '.[mutation]'   # a regular install: the mutants run from the scratch copy
     python tools/mutation_test.py                      # every kernel below (hours on 2 cores)
-    python tools/mutation_test.py theodorsen mcap_scan # some of them (minutes each)
+    python tools/mutation_test.py theodorsen bag_scan  # some of them (minutes each)
     python tools/mutation_test.py --list
 
 For each kernel it prints mutmut's counts and the surviving mutants (with ``--show`` their diffs;
@@ -39,7 +39,7 @@ KERNELS: dict[str, tuple[str, tuple[str, ...]]] = {
     "load_source": ("sim_core/loop/load_source.py", ("tests/test_balance.py",)),
     "metrics": ("sim_core/studies/metrics.py", ("tests/test_metrics.py",)),
     "flutter": ("sim_core/studies/flutter.py", ("tests/test_flutter.py",)),
-    "mcap_scan": ("msgs_py/mcap_scan.py", ("tests/test_bag_repair.py",)),
+    "bag_scan": ("msgs_py/bag/scan.py", ("tests/test_bag_repair.py",)),
     "wire": ("msgs_py/wire.py", ("tests/test_msgs_wire.py",)),
 }
 """name: (module to mutate, tests that guard it)."""

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from msgs_py import bag_repair
+from msgs_py.bag import repair
 
 DESCRIPTION = """Check a rosbag2/MCAP bag (a bag directory or an .mcap file) record by record, or
 write a repaired copy of its readable part. `check` reports whether the file is MCAP, whether it was
@@ -50,14 +50,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def run_check(args: argparse.Namespace) -> int:
-    report = bag_repair.check_bag(args.bag)
+    report = repair.check_bag(args.bag)
     print(json.dumps(report.as_dict(), indent=2) if args.json else report.format())
     return report.exit_code
 
 
 def run_recover(args: argparse.Namespace) -> int:
-    out = args.out if args.out is not None else bag_repair.default_output(args.bag)
-    source, copy = bag_repair.recover_bag(args.bag, out)
+    out = args.out if args.out is not None else repair.default_output(args.bag)
+    source, copy = repair.recover_bag(args.bag, out)
     if args.json:
         print(json.dumps({"source": source.as_dict(), "recovered": copy.as_dict()}, indent=2))
     else:

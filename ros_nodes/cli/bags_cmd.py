@@ -82,8 +82,8 @@ def _peak(values: Any) -> float:
 def expected_figures(bag: Path, *, tolerance: float = REPLAY_TOLERANCE) -> dict[str, Any]:
     """The figures of ``expected.json`` for the bag directory ``bag`` (read and replayed)."""
     from msgs_py import topics
-    from msgs_py.bag import read_metadata
-    from msgs_py.bag_arrays import read_bag_arrays, recorded_run
+    from msgs_py.bag.arrays import read_bag_arrays, recorded_run
+    from msgs_py.bag.reader import read_metadata
     from ros_nodes.cli.replay_cmd import replay_bag
 
     arrays = read_bag_arrays(bag)

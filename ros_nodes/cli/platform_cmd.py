@@ -256,7 +256,7 @@ def _finish(
 
 def _run_from_bag(args: argparse.Namespace) -> int:
     """``--bag``: identify from a recorded run's setpoints and measured states."""
-    from msgs_py.bag_arrays import platform_record, read_bag_arrays, recorded_config
+    from msgs_py.bag.arrays import platform_record, read_bag_arrays, recorded_config
     from sim_core.studies.identify_run import identify_run
 
     if args.ros or args.spawn_platform or args.preset:

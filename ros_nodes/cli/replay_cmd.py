@@ -65,29 +65,29 @@ def replay_bag(
 ) -> tuple[dict[str, Any], Any]:
     """``(facts about the bag, ReplayReport)`` of one bag (see the command's description).
 
-    The bag is checked first (:func:`msgs_py.bag_repair.check_bag`); a damaged one is replayed
+    The bag is checked first (:func:`msgs_py.bag.repair.check_bag`); a damaged one is replayed
     from a recovered copy of its readable part, and ``facts["damaged"]`` says what was damaged
     ("" for an intact bag).
     """
     import tempfile
 
-    from msgs_py import bag_repair
+    from msgs_py.bag import repair
 
     if profile is None and bag.is_dir() and (bag / PROFILE_FILE).is_file():
         profile = bag / PROFILE_FILE
-    check = bag_repair.check_bag(bag)
-    if check.status == bag_repair.INTACT:
+    check = repair.check_bag(bag)
+    if check.status == repair.INTACT:
         return _replay(bag, bag, profile, model_artifact, "")
     with tempfile.TemporaryDirectory(prefix="hybrid_tunnel_replay_") as tmp:
         readable = Path(tmp) / "readable"
-        bag_repair.recover_bag(bag, readable)
+        repair.recover_bag(bag, readable)
         return _replay(bag, readable, profile, model_artifact, check.damage())
 
 
 def _replay(
     bag: Path, source: Path, profile: Path | None, model_artifact: Path | None, damaged: str
 ) -> tuple[dict[str, Any], Any]:
-    from msgs_py.bag_arrays import read_bag_arrays, recorded_config, recorded_run
+    from msgs_py.bag.arrays import read_bag_arrays, recorded_config, recorded_run
     from sim_core.errors import DataError
     from sim_core.studies.profile import load_profile
     from sim_core.studies.replay import replay_run

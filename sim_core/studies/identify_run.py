@@ -3,7 +3,7 @@ feedback or feedforward run (a gust response: broadband but coloured, short, not
 
 The :class:`~sim_core.studies.identify.Record` is the run's: ``command[k]`` the setpoint sent at
 ``t_k`` (``/platform/setpoint``, due at ``t_(k+1)``), ``measured[k]`` the state measured at
-``t_k`` (``/platform/measured``), from a bag (:func:`msgs_py.bag_arrays.platform_record`) or from
+``t_k`` (``/platform/measured``), from a bag (:func:`msgs_py.bag.arrays.platform_record`) or from
 an offline run (:func:`record_from_run`). Per axis, the model of
 :class:`~sim_core.loop.assumed_platform.AssumedAxis`::
 

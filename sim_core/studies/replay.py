@@ -23,7 +23,7 @@ in m, pitch in rad). The nodes are deterministic functions of these, so, on the 
 Differences are reported per signal (``target_heave_m``, ``setpoint_pitch_rate_rad_s``, ...): the
 largest absolute difference ``max_k |x_k - x_rec,k|`` in the signal's unit and the same divided by
 the recorded signal's peak ``max_k |x_rec,k|`` (relative). Everything here is pure: arrays in,
-arrays and numbers out; reading bags is :mod:`msgs_py.bag_arrays`' business.
+arrays and numbers out; reading bags is :mod:`msgs_py.bag.arrays`' business.
 """
 
 from __future__ import annotations

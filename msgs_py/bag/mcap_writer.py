@@ -13,7 +13,7 @@ It is built from mcap's public record types (``mcap.records``, ``mcap.data_strea
 is MCAP's: magic, header, chunks (each followed by its message indexes), metadata and attachments
 between chunks, data end, summary (schemas, channels, statistics, chunk, attachment and metadata
 indexes, summary offsets), footer, magic. The directory layout of a bag sits on top
-(:class:`msgs_py.bag.BagWriter`).
+(:class:`msgs_py.bag.writer.BagWriter`).
 """
 
 from __future__ import annotations

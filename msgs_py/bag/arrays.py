@@ -1,7 +1,7 @@
 """A recorded run as numpy arrays: one array per control topic, aligned by header stamp.
 
-:func:`read_bag_arrays` reads a bag (directory or ``.mcap``) with :func:`msgs_py.bag.read_bag`
-and converts each message with :mod:`msgs_py.convert`:
+:func:`read_bag_arrays` reads a bag (directory or ``.mcap``) with
+:func:`msgs_py.bag.reader.read_bag` and converts each message with :mod:`msgs_py.convert`:
 
 - ``/balance/wrench``: ``(n, 6)`` ``[Fx, Fy, Fz, Mx, My, Mz]`` in N and N m;
 - ``/model/target``, ``/platform/setpoint``, ``/platform/measured``: ``(n, 3, 2)`` rows
@@ -16,7 +16,7 @@ message in the file, i.e. the recorder's receive order). Every other topic is on
 
 :meth:`BagArrays.aligned` selects the samples of several topics that share a stamp, which is how
 the nodes pair their inputs (a step's messages all carry ``t_k``). The config text and the run
-provenance stored in the bag come with the arrays (:func:`msgs_py.bag.read_run_info`).
+provenance stored in the bag come with the arrays (:func:`msgs_py.bag.reader.read_run_info`).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msgs_py import convert, topics
-from msgs_py.bag import read_bag, read_run_info
+from msgs_py.bag.reader import read_bag, read_run_info
 from sim_core.errors import DataError
 from sim_core.run.timebase import S_PER_NS
 

@@ -15,7 +15,7 @@ into a new rosbag2 bag directory (``<name>/<name>_0.mcap`` and ``metadata.yaml``
 summary, chunk and message indexes and statistics, a regenerated ``rosbag2`` metadata record and
 ``metadata.yaml`` (counts, start, duration). Channel or schema definitions that were in a lost
 chunk are taken from the file's summary if it is intact, else, for a bag written by
-:class:`msgs_py.bag.BagWriter` (channel ids in ``metadata.yaml`` topic order), from
+:class:`msgs_py.bag.writer.BagWriter` (channel ids in ``metadata.yaml`` topic order), from
 ``metadata.yaml`` and :mod:`msgs_py.schemas`. Messages keep their channel, log and publish times,
 sequence numbers and CDR bytes.
 
@@ -49,7 +49,9 @@ from mcap.records import (
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
-from msgs_py import bag, mcap_scan, schemas
+from msgs_py import schemas
+from msgs_py.bag import layout, reader
+from msgs_py.bag.scan import MAGIC, Item, walk
 from sim_core.errors import DataError
 
 INTACT: Final = "intact"
@@ -242,10 +244,10 @@ def _mcap_of(path: Path) -> Path:
     """The bag's MCAP file: per metadata.yaml, or, where that is unreadable (it is reported as a
     metadata problem), the directory's only ``*.mcap``."""
     try:
-        return bag.mcap_file(path)
+        return reader.mcap_file(path)
     except DataError as error:
         found = sorted(path.glob("*.mcap")) if path.is_dir() else []
-        if (path / bag.METADATA_FILE).is_file() and len(found) == 1:
+        if (path / layout.METADATA_FILE).is_file() and len(found) == 1:
             return found[0]
         raise DataError(f"bag {path}: {error}") from None
 
@@ -255,8 +257,8 @@ def _open(path: Path) -> tuple[Path, bytes]:
     try:
         with file.open("rb") as stream:
             size = os.fstat(stream.fileno()).st_size
-            head = stream.read(len(mcap_scan.MAGIC))
-            if len(head) < len(mcap_scan.MAGIC) or head != mcap_scan.MAGIC:
+            head = stream.read(len(MAGIC))
+            if len(head) < len(MAGIC) or head != MAGIC:
                 what = "an empty file" if size == 0 else "not an MCAP file (bad magic)"
                 raise DataError(f"bag {path}: {file} is {what}; nothing can be recovered")
             stream.seek(0)
@@ -293,8 +295,8 @@ class _Scan:
 def _check(path: Path, file: Path, view: memoryview) -> BagReport:
     report = BagReport(path=path, mcap_path=file, size_bytes=len(view))
     scan = _walk(path, file, view, report)
-    if report.profile != bag.PROFILE:
-        report.problems.append(f"profile {report.profile!r}, expected {bag.PROFILE!r}")
+    if report.profile != layout.PROFILE:
+        report.problems.append(f"profile {report.profile!r}, expected {layout.PROFILE!r}")
     if report.finished and not report.summary_ok:
         report.problems.append("the summary section fails its CRC; it is not trusted")
     if report.finished and report.summary_ok:
@@ -312,7 +314,7 @@ def _walk(path: Path, file: Path, view: memoryview, report: BagReport) -> _Scan:
     scan = _Scan()
     seen_header = False
     try:
-        for item in mcap_scan.walk(view):
+        for item in walk(view):
             if not seen_header:
                 if not (item.kind == "record" and isinstance(item.record, Header)):
                     raise DataError(
@@ -346,7 +348,7 @@ def _walk(path: Path, file: Path, view: memoryview, report: BagReport) -> _Scan:
     return scan
 
 
-def _take_record(item: mcap_scan.Item, report: BagReport, scan: _Scan) -> None:
+def _take_record(item: Item, report: BagReport, scan: _Scan) -> None:
     """One intact record: count messages, charge lost ones to the channel, keep definitions."""
     record = item.record
     if isinstance(record, Message):
@@ -371,7 +373,7 @@ def _take_record(item: mcap_scan.Item, report: BagReport, scan: _Scan) -> None:
         scan.statistics = record
     elif isinstance(record, ChunkIndex) and item.in_summary:
         scan.n_chunk_indexes += 1
-    elif isinstance(record, Metadata) and record.name == bag.RUN_METADATA_NAME:
+    elif isinstance(record, Metadata) and record.name == layout.RUN_METADATA_NAME:
         report.run_metadata = dict(record.metadata)
 
 
@@ -427,11 +429,11 @@ def _topic_report(report: BagReport, channel: Channel) -> TopicReport:
 def _read_metadata_yaml(path: Path, report: BagReport) -> dict[str, Any] | None:
     if not path.is_dir():
         return None
-    if not (path / bag.METADATA_FILE).is_file():
+    if not (path / layout.METADATA_FILE).is_file():
         report.metadata_problems.append("missing")
         return None
     try:
-        return bag.read_metadata(path)
+        return reader.read_metadata(path)
     except DataError as error:
         report.metadata_problems.append(str(error))
         return None
@@ -579,12 +581,12 @@ def _write_copy(report: BagReport, view: memoryview, mcap_path: Path) -> None:
             "rosbag2",
             {
                 "serialized_metadata": yaml.safe_dump(info, sort_keys=False),
-                "ROS_DISTRO": bag.ROS_DISTRO,
+                "ROS_DISTRO": layout.ROS_DISTRO,
             },
         )
         writer.finish()
     text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
-    (mcap_path.parent / bag.METADATA_FILE).write_text(text, encoding="utf-8")
+    (mcap_path.parent / layout.METADATA_FILE).write_text(text, encoding="utf-8")
 
 
 def _register_channels(writer: McapWriter, report: BagReport) -> dict[int, int]:
@@ -616,7 +618,7 @@ def _copy_records(
     counts: dict[int, int] = {}
     start: int | None = None
     end = 0
-    for item in mcap_scan.walk(view):
+    for item in walk(view):
         if item.kind != "record" or item.in_summary:
             continue
         record = item.record
@@ -653,7 +655,8 @@ def _bag_info(
     end: int,
     file_name: str,
 ) -> dict[str, Any]:
-    """rosbag2 ``metadata.yaml`` contents (version 9), as :class:`msgs_py.bag.BagWriter` writes."""
+    """rosbag2 ``metadata.yaml`` contents (version 9), as :class:`msgs_py.bag.writer.BagWriter`
+    writes."""
     total = sum(counts.values())
     first = start if start is not None else 0
     duration = end - first if start is not None else 0
@@ -680,7 +683,7 @@ def _bag_info(
     custom = dict(report.run_metadata)
     custom["recovered_from"] = str(report.path)
     return {
-        "version": bag.ROSBAG2_VERSION,
+        "version": layout.ROSBAG2_VERSION,
         "storage_identifier": "mcap",
         "duration": {"nanoseconds": duration},
         "starting_time": {"nanoseconds_since_epoch": first},
@@ -698,5 +701,5 @@ def _bag_info(
             }
         ],
         "custom_data": custom,
-        "ros_distro": bag.ROS_DISTRO,
+        "ros_distro": layout.ROS_DISTRO,
     }
