@@ -1,7 +1,7 @@
 """Lockstep clock node: deterministic simulated time on ``/clock``.
 
 It publishes ``t_{k+1} = (k + 1) T`` only once every stage has answered ``t_k``
-(:class:`sim_core.run.step_gate.StepGate`), stops after ``loop.duration_s`` (or, with
+(:class:`sim_core.ticks.step_gate.StepGate`), stops after ``loop.duration_s`` (or, with
 ``lockstep.run_until_done``, when the supervisor is done), reports ``configured`` once every stage
 topic has a matched publisher, and ERROR naming the missing stage after
 ``lockstep.step_timeout_s``. The rules and why: docs/design.md, "Lockstep clock".
@@ -21,8 +21,8 @@ from trajectory_msgs.msg import JointTrajectory
 from msgs_py import convert, qos, topics
 from ros_nodes import base, names
 from ros_nodes.tunables import Tunables
-from sim_core.run.step_gate import StepGate
 from sim_core.run.timebase import S_PER_NS, s_to_ns
+from sim_core.ticks.step_gate import StepGate
 
 _STAGES = (
     (topics.PLATFORM_MEASURED, "motion platform"),

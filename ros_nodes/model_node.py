@@ -1,7 +1,7 @@
 """Aeroelastic model node: the numerical substructure (rest of the free-flying aircraft).
 
 On each balance wrench (``/balance/wrench``, stamp ``t_k``), paired with the measured platform
-state of the same stamp (:class:`sim_core.run.pairing.InputPairing`), it steps the model stage
+state of the same stamp (:class:`sim_core.ticks.pairing.InputPairing`), it steps the model stage
 (:class:`sim_core.hybrid.model_stage.ModelStage`, built by
 :class:`sim_core.hybrid.builder.LoopBuilder`: the model or its model-side prediction, injected
 faults, the synchronisation watchdog and the fault latch) and publishes the target on
@@ -27,8 +27,8 @@ from sim_core.config.node_options import ModelNodeOptions
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.hybrid.model_stage import ModelStage
 from sim_core.loop.setpoints import SetpointCommand
-from sim_core.run.pairing import InputPairing
 from sim_core.run.timebase import S_PER_NS
+from sim_core.ticks.pairing import InputPairing
 
 SECTIONS = tuple("flight gust aero structure model loop platform compensation faults".split())
 

@@ -3,7 +3,7 @@
 Subscribes ``/platform/setpoint``, publishes ``/platform/joint_states`` and ``/platform/measured``
 with the same stamp, once per tick: on a steady timer at the loop period on a fixed grid
 (:class:`sim_core.run.timebase.TickGrid`, realtime), or when ``/clock`` and the setpoint allow
-(:class:`sim_core.run.platform_ticks.PlatformTicks`, lockstep): each tick steps the stage and
+(:class:`sim_core.ticks.platform_ticks.PlatformTicks`, lockstep): each tick steps the stage and
 publishes the state. Its parameters are the run
 config's ``platform``, ``loop``, ``hold``, ``tracking`` and ``overrun`` sections, settable while
 the node is not active; each fault is an ERROR on /diagnostics. The rules: docs/design.md,
@@ -27,9 +27,9 @@ from sim_core.errors import HybridTunnelError
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.run.modes import ClockMode
 from sim_core.run.platform_stage import PlatformStage
-from sim_core.run.platform_ticks import PlatformTicks
 from sim_core.run.timebase import TickGrid, s_to_ns
 from sim_core.run.watchdog import OverrunWatchdog
+from sim_core.ticks.platform_ticks import PlatformTicks
 
 _SECTIONS = ("platform", "loop", "hold", "tracking", "overrun")
 

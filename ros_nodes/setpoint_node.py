@@ -4,7 +4,7 @@ On each target (``/model/target`` or the profile player's, stamp ``t_k``) it ste
 stage (:class:`sim_core.hybrid.setpoint_stage.SetpointStage`, built by
 :class:`sim_core.hybrid.builder.LoopBuilder`: the envelope guard, then the run config's command
 stage of ``compensation``) under the supervisor's command (in lockstep, the verdict of tick
-``k``: :class:`sim_core.run.tick_order.TickOrder`), and publishes the command on
+``k``: :class:`sim_core.ticks.tick_order.TickOrder`), and publishes the command on
 ``/platform/setpoint`` stamped ``t_k``. The adaptive estimator, when configured, watches
 ``/platform/measured``. In realtime it brakes on stale targets and steps the stop on its own
 timer. The rules: docs/design.md, "Setpoint publisher".
@@ -27,9 +27,9 @@ from sim_core.hybrid.builder import LoopBuilder
 from sim_core.hybrid.setpoint_stage import SetpointStage
 from sim_core.loop.setpoints import COMMANDS, SetpointCommand, SetpointConfig
 from sim_core.run.modes import ClockMode
-from sim_core.run.tick_order import MeasuredStates, TickOrder
 from sim_core.run.timebase import S_PER_NS
 from sim_core.run.watchdog import StaleWatchdog
+from sim_core.ticks.tick_order import MeasuredStates, TickOrder
 
 _SECTIONS = ("platform", "loop", "faults", "compensation", "guard")
 

@@ -8,6 +8,7 @@ Subpackages follow the architecture, each importing only those listed before it:
 - ``model``: the model family (aircraft, the four assemblies, state spaces, washout);
 - ``loop``: the per-tick stages of the hybrid loop (load source, model, setpoints, platform);
 - ``run``: the rules of a run (watchdogs, preflight);
+- ``ticks``: the nodes' bookkeeping of a tick (input pairing, due ticks, the lockstep step gate);
 - ``studies``: offline simulations, flutter, stability, metrics, replay, motion profiles.
 
 ``errors`` (the project's exception hierarchy) is shared by all.

@@ -1,10 +1,10 @@
-"""sim_core.run.platform_ticks: when the platform ticks in lockstep and the times of a tick."""
+"""sim_core.ticks.platform_ticks: when the platform ticks in lockstep and the times of a tick."""
 
 from __future__ import annotations
 
 import pytest
 
-from sim_core.run.platform_ticks import PlatformTicks
+from sim_core.ticks.platform_ticks import PlatformTicks
 
 T = 1_000_000  # 1 ms loop period, ns
 S = 1_000_000_000

@@ -1,10 +1,10 @@
-"""sim_core.run.pairing: each wrench meets the measured state of its own stamp."""
+"""sim_core.ticks.pairing: each wrench meets the measured state of its own stamp."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from sim_core.run.pairing import InputPairing
+from sim_core.ticks.pairing import InputPairing
 
 
 def _state(value: float) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The lockstep clock's step rule (sim_core.run.step_gate): a step completes when every stage
+"""The lockstep clock's step rule (sim_core.ticks.step_gate): a step completes when every stage
 has answered it, whatever order the answers come in (issue: feedforward faulted at random when
 the clock advanced on the setpoint alone and the load source answered late)."""
 
@@ -9,7 +9,7 @@ import itertools
 import pytest
 
 from sim_core.errors import ConfigError
-from sim_core.run.step_gate import StepGate
+from sim_core.ticks.step_gate import StepGate
 
 STAGES = ("measured", "wrench", "target", "setpoint")
 PERIOD_NS = 1_000_000

@@ -1,10 +1,10 @@
-"""sim_core.run.tick_order: a lockstep target is stepped with its own tick's verdict, in order."""
+"""sim_core.ticks.tick_order: a lockstep target is stepped with its own tick's verdict, in order."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from sim_core.run.tick_order import MeasuredStates, TickOrder
+from sim_core.ticks.tick_order import MeasuredStates, TickOrder
 
 
 def _motion(value: float) -> np.ndarray:

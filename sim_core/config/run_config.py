@@ -32,7 +32,6 @@ from sim_core.run.fidelity import FidelityConfig
 from sim_core.run.guard import GuardConfig
 from sim_core.run.hold import HoldConfig
 from sim_core.run.policy import OverrunConfig, TrackingConfig
-from sim_core.run.step_gate import LockstepConfig
 from sim_core.run.supervisor import SupervisorConfig
 from sim_core.structure.beam_config import (
     BeamConfig,
@@ -40,6 +39,7 @@ from sim_core.structure.beam_config import (
     beam_config_to_mapping,
     load_beam_config,
 )
+from sim_core.ticks.step_gate import LockstepConfig
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 DEFAULT_RUN_CONFIG = DATA_DIR / "default_run.yaml"

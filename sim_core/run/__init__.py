@@ -11,4 +11,6 @@ starts). They import :mod:`sim_core.loop` and :mod:`sim_core.config`; the studie
 preflight. Beside them, the run's vocabulary: :mod:`~sim_core.run.states` (the run states),
 :mod:`~sim_core.run.modes` (clock and run mode) and :mod:`~sim_core.run.timebase` (nanoseconds
 and seconds), which import nothing of the project and which ``msgs_py`` and ``ros_nodes`` use too.
+The nodes' bookkeeping of a tick (which messages make one, when it is due) is
+:mod:`sim_core.ticks`, above these rules.
 """
