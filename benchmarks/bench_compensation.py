@@ -34,7 +34,6 @@ import time
 
 import numpy as np
 
-from sim_core.config.run_config import load_run_config
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.compensation.adaptive import AdaptiveEstimator
 from sim_core.loop.compensation.command import CommandCompensator
@@ -42,6 +41,7 @@ from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.loop.compensation.prediction import PredictiveModel
 from sim_core.model.assembly import build_parts
 from sim_core.run.sync_watchdog import SyncWatchdog
+from sim_core.run_config import load_run_config
 from sim_core.structure.fit.blas_threads import single_blas_thread
 from sim_core.studies.compensated_stability import delay_margin
 from sim_core.studies.compensation_table import IDENTIFIED, RIGS, WRONG, case, rig, tunnel_parts

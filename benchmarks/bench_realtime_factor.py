@@ -16,11 +16,11 @@ import time
 import numpy as np
 
 from sim_core.aero.gusts import GustField
-from sim_core.config.run_config import RunConfig, load_run_config, with_changes
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.simulated_platform import Platform
 from sim_core.model.assembly import build_parts, free_flight
 from sim_core.model.statespace import DiscreteStepper, discretize, simulate, simulate_lifted
+from sim_core.run_config import RunConfig, load_run_config, with_changes
 
 
 def main() -> None:

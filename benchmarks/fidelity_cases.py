@@ -26,8 +26,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
-from sim_core.config.run_config import RunConfig, load_run_config, with_changes
 from sim_core.loop.platform_config import PlatformConfig
+from sim_core.run_config import RunConfig, load_run_config, with_changes
 from sim_core.studies.simulation import simulate_hybrid
 
 Case = tuple[str, Callable[[], RunConfig]]

@@ -24,7 +24,7 @@ import statistics
 
 import numpy as np
 
-from sim_core.config.run_config import load_run_config
+from sim_core.run_config import load_run_config
 from sim_core.studies.identify import _fit
 from sim_core.studies.identify_run import _windowed, identify_run, record_from_run
 from sim_core.studies.rig_study import draw_rigs

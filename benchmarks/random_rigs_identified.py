@@ -20,7 +20,7 @@ import dataclasses
 import json
 import sys
 
-from sim_core.config.run_config import load_run_config
+from sim_core.run_config import load_run_config
 from sim_core.studies.multisine import ExcitationConfig
 from sim_core.studies.rig_study import RigResult, rig_study, statistics_of
 

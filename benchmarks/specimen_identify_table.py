@@ -18,9 +18,9 @@ import dataclasses
 import json
 import time
 
-from sim_core.config.run_config import load_run_config, with_changes
 from sim_core.hybrid.specimen import specimen_config
 from sim_core.loop.platform_config import PlatformConfig
+from sim_core.run_config import load_run_config, with_changes
 from sim_core.studies.multisine import ExcitationConfig, design_excitation
 from sim_core.studies.simulation import simulate_hybrid
 from sim_core.studies.specimen_identify import check_fit, corrected_config, identify_specimen

@@ -33,9 +33,9 @@ from ros_nodes.executor import LeanExecutor
 from ros_nodes.teardown import participant_teardown
 from ros_nodes.tunables import Tunables
 from sim_core.config.node_options import NodeOptions
-from sim_core.config.run_config import RunConfig, load_run_config
 from sim_core.errors import ConfigError, HybridTunnelError
 from sim_core.run.timebase import NS_PER_S
+from sim_core.run_config import RunConfig, load_run_config
 
 DIAGNOSTICS_PERIOD_S = 0.5
 EXECUTOR_ENV = "HYBRID_TUNNEL_EXECUTOR"
@@ -76,7 +76,7 @@ def declare_run_config(tunables: Tunables, sections: Sequence[str]) -> RunConfig
     """Load the run config of parameter ``config_file`` and expose ``sections`` as parameters.
 
     ``config_file`` empty means the shipped default run. Each named section of
-    :class:`~sim_core.config.run_config.RunConfig` (``platform``, ``supervisor``, ...) is
+    :class:`~sim_core.run_config.RunConfig` (``platform``, ``supervisor``, ...) is
     declared field by field (:func:`ros_nodes.params.declare_config`) with the file's values as
     defaults, and read back, so parameters override the file. Sections declared before (a
     managed node configured again) keep their parameters' current values.

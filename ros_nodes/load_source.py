@@ -28,13 +28,13 @@ from trajectory_msgs.msg import JointTrajectory
 from msgs_py import convert, qos, topics, wire
 from ros_nodes import base, names, wire_io
 from ros_nodes.tunables import Tunables
-from sim_core.config.run_config import RunConfig
 from sim_core.errors import HybridTunnelError
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.load_source import LoadSourceKernel
 from sim_core.loop.tick import KernelStatus
 from sim_core.run.faults import FaultInjector
 from sim_core.run.timebase import S_PER_NS
+from sim_core.run_config import RunConfig
 
 SECTIONS = ("flight", "gust", "aero", "structure", "balance", "loop", "faults")
 """Run-config sections exposed as parameters (wing and aircraft come from the config file)."""

@@ -22,13 +22,13 @@ from trajectory_msgs.msg import JointTrajectory
 from msgs_py import convert, qos, topics, wire
 from ros_nodes import base, names, wire_io
 from ros_nodes.tunables import Tunables
-from sim_core.config.run_config import RunConfig
 from sim_core.errors import HybridTunnelError
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.run.modes import ClockMode
 from sim_core.run.platform_stage import PlatformStage
 from sim_core.run.timebase import TickGrid, s_to_ns
 from sim_core.run.watchdog import OverrunWatchdog
+from sim_core.run_config import RunConfig
 from sim_core.ticks.platform_ticks import PlatformTicks
 
 _SECTIONS = ("platform", "loop", "hold", "tracking", "overrun")

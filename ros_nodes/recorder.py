@@ -28,9 +28,9 @@ from ros_nodes import base, names
 from ros_nodes.tunables import Tunables
 from sim_core import __version__
 from sim_core.config.node_options import RecorderOptions
-from sim_core.config.run_config import run_config_text
 from sim_core.errors import ConfigError
 from sim_core.run.modes import ClockMode
+from sim_core.run_config import run_config_text
 
 _FIXED = "fixed at start-up: the bag is created when the recorder starts"
 

@@ -127,7 +127,7 @@ def reference_columns(config_text: str, duration_s: float) -> dict[str, np.ndarr
 
 
 def _write_reference(config_path: str, duration_s: float, out_path: str) -> None:
-    from sim_core.config.run_config import load_run_config, with_changes
+    from sim_core.run_config import load_run_config, with_changes
     from sim_core.studies import simulation
 
     config = with_changes(load_run_config(config_path), loop={"duration_s": duration_s})
@@ -426,7 +426,7 @@ def adaptive_estimates(values: dict[str, str]) -> dict[str, list[float]]:
 
 def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
     """Summary of a finished :class:`ros_nodes.launcher.Launch`: printed, summary.json, plots."""
-    from sim_core.config.run_config import run_config_text
+    from sim_core.run_config import run_config_text
 
     bag = Path(run.bag)
     try:

@@ -19,13 +19,13 @@ from ros_nodes.activation import ManagedNodes
 from ros_nodes.supervisor_services import RunServices
 from ros_nodes.tunables import Tunables
 from sim_core.config.node_options import SupervisorOptions
-from sim_core.config.run_config import RunConfig
 from sim_core.run.faults import FaultInjector
 from sim_core.run.guard import SetpointReport
 from sim_core.run.liveness import RunLiveness
 from sim_core.run.modes import ClockMode
 from sim_core.run.supervisor import RunState, RunSupervisor, TickInput
 from sim_core.run.timebase import S_PER_NS
+from sim_core.run_config import RunConfig
 
 _PICKS_THE_RUN = "fixed at start-up: the run's mode and nodes; restart the supervisor to change it"
 _BUSY = (RunState.ARMED, RunState.RUNNING, RunState.STOPPING)

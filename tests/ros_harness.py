@@ -42,7 +42,7 @@ IDEAL_SERVO: dict[str, Any] = {
 def quiet_config_data() -> dict[str, Any]:
     """The embedded default run config without the gust, on an ideal noise-free platform (a
     mapping to write as YAML): a realtime run of it checks the plumbing and timing."""
-    from sim_core.config.run_config import DEFAULT_RUN_CONFIG
+    from sim_core.run_config import DEFAULT_RUN_CONFIG
 
     data: dict[str, Any] = yaml.safe_load(DEFAULT_RUN_CONFIG.read_text(encoding="utf-8"))
     data["gust"]["amplitude_m_s"] = 0.0

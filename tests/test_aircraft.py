@@ -17,8 +17,8 @@ import math
 import numpy as np
 import pytest
 
-from sim_core.config.run_config import load_run_config, with_changes
 from sim_core.model.assembly import build_parts, free_flight
+from sim_core.run_config import load_run_config, with_changes
 from tests.test_assembly import CHORD, MU, SPAN, stiff_uniform_wing
 
 SPEED = 20.0

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from sim_core.aero.gusts import GustConfig, GustField
-from sim_core.config.run_config import load_run_config
 from sim_core.model.assembly import (
     ACCELERATIONS,
     GUST_TAIL,
@@ -27,6 +26,7 @@ from sim_core.model.assembly import (
     platform_wing,
 )
 from sim_core.model.statespace import connect, discretize, simulate
+from sim_core.run_config import load_run_config
 from sim_core.structure.beam_config import beam_config_from_mapping
 
 SPAN, CHORD, MU = 0.75, 0.2, 0.8

@@ -12,9 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from sim_core.config.run_config import load_run_config, with_changes
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.load_source import LoadSourceKernel
+from sim_core.run_config import load_run_config, with_changes
 
 PERIOD_S = 0.001
 FZ = 2  # wrench index of the vertical force

@@ -9,7 +9,6 @@ import math
 import numpy as np
 import pytest
 
-from sim_core.config.run_config import load_run_config, run_config_from_mapping
 from sim_core.config.schema import to_mapping
 from sim_core.errors import ConfigError
 from sim_core.loop.assumed_platform import AssumedPlatform
@@ -18,6 +17,7 @@ from sim_core.loop.compensation.command import CommandCompensator
 from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.loop.platform_config import PlatformConfig, ServoAxisConfig
 from sim_core.loop.simulated_platform import Platform
+from sim_core.run_config import load_run_config, run_config_from_mapping
 from sim_core.studies.simulation import simulate_hybrid
 
 DT = 0.001
@@ -234,8 +234,8 @@ def _adaptive_loop_history(faults: dict[str, float], duration_s: float) -> tuple
     """The offline loop with the adaptive scheme on the default platform: per tick the
     envelope guard's mode after the tick and the estimates (delay heave, pitch, gain heave,
     pitch)."""
-    from sim_core.config.run_config import with_changes
     from sim_core.model.assembly import build_parts
+    from sim_core.run_config import with_changes
     from sim_core.studies.hybrid_loop import HybridLoop
 
     config = with_changes(

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from sim_core.config.run_config import load_run_config
 from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.model.assembly import build_parts
+from sim_core.run_config import load_run_config
 from sim_core.studies.compensated_stability import (
     GROWTH_TOLERANCE,
     compensated_loop_matrix,

@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 
 from sim_core.aero.gusts import GustField
-from sim_core.config.run_config import RunConfig, load_run_config
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.compensation.prediction import PredictionStatus, PredictiveModel
 from sim_core.loop.platform_config import PlatformConfig
 from sim_core.model.assembly import ROOT_LOADS, WRENCH, build_parts
 from sim_core.model.statespace import DiscreteStepper
+from sim_core.run_config import RunConfig, load_run_config
 from sim_core.studies.compensation_table import tunnel_parts
 from sim_core.studies.hybrid_loop import HybridLoop
 

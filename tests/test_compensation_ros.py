@@ -23,8 +23,8 @@ pytestmark = pytest.mark.ros
 
 
 def _rig_config(tmp_path: Path) -> Path:
-    from sim_core.config.run_config import load_run_config, with_changes
     from sim_core.config.schema import to_mapping
+    from sim_core.run_config import load_run_config, with_changes
     from sim_core.studies.compensation_table import rig
 
     config = with_changes(load_run_config(), loop={"duration_s": 0.4})
@@ -38,8 +38,8 @@ def _rig_config(tmp_path: Path) -> Path:
 
 def _adaptive_config(tmp_path: Path) -> Path:
     """The default run with the adaptive scheme, stopped at 0.3 s (mid-gust)."""
-    from sim_core.config.run_config import load_run_config, with_changes
     from sim_core.config.schema import to_mapping
+    from sim_core.run_config import load_run_config, with_changes
 
     config = with_changes(
         load_run_config(),
@@ -60,7 +60,7 @@ def _offline(tmp_path: Path, config: Path) -> dict[str, np.ndarray]:
     out = tmp_path / "offline.npz"
     code = (
         "import sys, numpy as np\n"
-        "from sim_core.config.run_config import load_run_config\n"
+        "from sim_core.run_config import load_run_config\n"
         "from sim_core.studies.simulation import simulate_hybrid\n"
         "r = simulate_hybrid(load_run_config(sys.argv[2]))\n"
         "c = r.summary['compensation']\n"

@@ -23,9 +23,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from sim_core.config.run_config import RunConfig, load_run_config, with_changes
 from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.model.assembly import build_parts
+from sim_core.run_config import RunConfig, load_run_config, with_changes
 from sim_core.studies.compensated_stability import with_delay
 from sim_core.studies.compensation_table import tunnel_parts
 from sim_core.studies.simulation import simulate_hybrid

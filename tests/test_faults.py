@@ -30,9 +30,9 @@ import pytest
 from msgs_py import qos, topics
 from msgs_py.bag.reader import is_finished, read_bag
 from ros_nodes import launcher, names
-from sim_core.config.run_config import load_run_config
 from sim_core.loop.platform_config import PlatformConfig
 from sim_core.loop.setpoints import ENVELOPE_RTOL
+from sim_core.run_config import load_run_config
 from tests.ros_harness import IDEAL_SERVO, NodeSet, run_cli, write_profile
 
 pytestmark = pytest.mark.ros

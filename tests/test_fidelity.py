@@ -16,12 +16,12 @@ import math
 import numpy as np
 import pytest
 
-from sim_core.config.run_config import RunConfig, load_run_config, with_changes
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.platform_config import PlatformConfig
 from sim_core.model.assembly import build_parts, platform_wing
 from sim_core.model.statespace import discretize
 from sim_core.run.fidelity import FidelityConfig, FidelityEstimator, FidelityPorts
+from sim_core.run_config import RunConfig, load_run_config, with_changes
 from sim_core.studies.compensation_table import wing_as_built
 from sim_core.studies.simulation import simulate_hybrid
 

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from sim_core.config.run_config import load_run_config, with_changes
+from sim_core.run_config import load_run_config, with_changes
 from sim_core.structure.beam_config import beam_config_from_mapping
 from sim_core.studies.flutter import flutter_analysis, parse_speeds, track
 

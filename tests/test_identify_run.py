@@ -23,11 +23,11 @@ import numpy as np
 import pytest
 
 from ros_nodes.cli.main import main
-from sim_core.config.run_config import load_run_config
 from sim_core.errors import RecordError
 from sim_core.loop.assumed_platform import AssumedAxis, load_assumed_platform
 from sim_core.loop.platform_config import PlatformConfig
 from sim_core.loop.simulated_platform import Platform
+from sim_core.run_config import load_run_config
 from sim_core.studies.identify import Record
 from sim_core.studies.identify_run import identify_run, record_from_run
 from sim_core.studies.multisine import ExcitationConfig

@@ -21,11 +21,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sim_core.config.run_config import RunConfig, load_run_config, with_changes
 from sim_core.loop.assumed_platform import AssumedAxis, AssumedPlatform
 from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.loop.platform_config import PlatformConfig
 from sim_core.model.assembly import build_parts
+from sim_core.run_config import RunConfig, load_run_config, with_changes
 from sim_core.studies.compensated_stability import delay_scan
 from sim_core.studies.compensation_table import tunnel_parts
 from sim_core.studies.margin_map import error_margin, margin_map

@@ -15,7 +15,7 @@ import pytest
 
 from msgs_py import convert, qos, topics
 from ros_nodes import names
-from sim_core.config.run_config import DEFAULT_RUN_CONFIG
+from sim_core.run_config import DEFAULT_RUN_CONFIG
 from tests.ros_harness import NodeSet, write_profile
 from tests.ros_services import (
     describe_parameter,

@@ -14,8 +14,8 @@ from typing import Any
 import pytest
 
 from sim_core.config import node_options
-from sim_core.config.run_config import RunConfig, load_run_config
 from sim_core.loop.setpoints import SetpointConfig
+from sim_core.run_config import RunConfig, load_run_config
 from tests.ros_harness import NodeSet, write_profile
 
 pytestmark = pytest.mark.ros

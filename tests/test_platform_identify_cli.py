@@ -9,8 +9,8 @@ import pytest
 import yaml
 
 from ros_nodes.cli.main import main
-from sim_core.config.run_config import DEFAULT_RUN_CONFIG
 from sim_core.loop.assumed_platform import load_assumed_platform
+from sim_core.run_config import DEFAULT_RUN_CONFIG
 from tests.ros_harness import run_cli
 
 SHORT = ["--f-min", "1", "--periods", "2", "--lines", "25"]

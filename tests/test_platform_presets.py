@@ -14,7 +14,6 @@ import math
 import numpy as np
 import pytest
 
-from sim_core.config.run_config import DATA_DIR, DEFAULT_RUN_CONFIG, run_config_from_mapping
 from sim_core.config.schema import load_yaml
 from sim_core.errors import ConfigError
 from sim_core.loop.platform_config import (
@@ -24,6 +23,7 @@ from sim_core.loop.platform_config import (
     platform_config_from_mapping,
 )
 from sim_core.loop.simulated_platform import Platform
+from sim_core.run_config import DATA_DIR, DEFAULT_RUN_CONFIG, run_config_from_mapping
 
 DT = 0.001
 SLOPE = 0.02

@@ -6,15 +6,15 @@ from __future__ import annotations
 
 import pytest
 
-from sim_core.config.run_config import (
+from sim_core.config.schema import load_yaml
+from sim_core.errors import ConfigError
+from sim_core.run.supervisor import SupervisorConfig
+from sim_core.run_config import (
     DEFAULT_RUN_CONFIG,
     RunConfig,
     load_run_config,
     run_config_from_mapping,
 )
-from sim_core.config.schema import load_yaml
-from sim_core.errors import ConfigError
-from sim_core.run.supervisor import SupervisorConfig
 
 
 def _with(**sections: dict) -> RunConfig:

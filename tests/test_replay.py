@@ -24,10 +24,10 @@ import yaml
 
 from msgs_py import topics
 from msgs_py.bag.arrays import read_bag_arrays, recorded_config, recorded_run
-from sim_core.config.run_config import RunConfig, run_config_from_mapping
 from sim_core.errors import DataError
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.run.guard import GuardStatus
+from sim_core.run_config import RunConfig, run_config_from_mapping
 from sim_core.studies.profile import load_profile
 from sim_core.studies.replay import (
     motion_differences,

@@ -121,7 +121,7 @@ def _offline_hybrid(tmp_path: Path, duration_s: float) -> dict[str, np.ndarray]:
     out = tmp_path / "offline.npz"
     code = (
         "import sys, numpy as np\n"
-        "from sim_core.config.run_config import load_run_config, with_changes\n"
+        "from sim_core.run_config import load_run_config, with_changes\n"
         "from sim_core.studies.simulation import simulate_hybrid\n"
         f"c = with_changes(load_run_config(), loop={{'duration_s': {duration_s}}})\n"
         "r = simulate_hybrid(c)\n"

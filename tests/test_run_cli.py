@@ -49,7 +49,7 @@ def test_the_main_job_command_runs_twice_each_run_in_its_own_directory(tmp_path:
 def _fidelity_as_offline(summary: dict) -> None:
     """The run's own fidelity estimate over ROS is the offline loop's to 1e-6 (issue 18), and
     within a factor 1.5 of the run's true error against free flight."""
-    from sim_core.config.run_config import load_run_config, with_changes
+    from sim_core.run_config import load_run_config, with_changes
     from sim_core.studies.simulation import simulate_hybrid
 
     config = with_changes(load_run_config(), loop={"duration_s": DURATION_S})
@@ -88,7 +88,7 @@ def test_two_runs_started_together_in_one_out_each_get_a_complete_directory(
 
 def test_feedforward_without_profile_plays_the_configs_free_flight(tmp_path: Path) -> None:
     from ros_nodes.run_report import read_run
-    from sim_core.config.run_config import load_run_config
+    from sim_core.run_config import load_run_config
     from sim_core.studies.simulation import simulate_freeflight
 
     out = tmp_path / "runs"

@@ -8,15 +8,15 @@ import sys
 import pytest
 import yaml
 
-from sim_core.config.run_config import (
+from sim_core.errors import ConfigError
+from sim_core.model.aircraft import placed_components, rest_of_aircraft
+from sim_core.run_config import (
     load_run_config,
     run_config_from_mapping,
     run_config_text,
     schema_markdown,
     with_changes,
 )
-from sim_core.errors import ConfigError
-from sim_core.model.aircraft import placed_components, rest_of_aircraft
 
 
 def test_default_loads_and_round_trips_through_its_text():

@@ -69,7 +69,7 @@ def offline_run(tmp_path: Path, faults: dict[str, float], duration_s: float) -> 
     out = tmp_path / "offline.npz"
     code = (
         "import json, sys, numpy as np\n"
-        "from sim_core.config.run_config import load_run_config, with_changes\n"
+        "from sim_core.run_config import load_run_config, with_changes\n"
         "from sim_core.run.guard import GuardConfig\n"
         "from sim_core.run.policy import RunPolicy\n"
         "from sim_core.studies.simulation import SETPOINT_COLUMNS, simulate_hybrid\n"

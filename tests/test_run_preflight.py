@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sim_core.config.run_config import load_run_config, with_changes
 from sim_core.errors import ConfigError
 from sim_core.run import preflight
+from sim_core.run_config import load_run_config, with_changes
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_RUN = REPO / "sim_core" / "data" / "default_run.yaml"

@@ -147,7 +147,7 @@ def test_the_simulation_plot_title_names_the_case() -> None:
     import argparse
 
     from ros_nodes.cli.simulate_cmd import case_text
-    from sim_core.config.run_config import load_run_config
+    from sim_core.run_config import load_run_config
 
     config = load_run_config()
     args = argparse.Namespace(kind="hybrid", ideal_platform=True, config=None)

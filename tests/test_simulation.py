@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-from sim_core.config.run_config import load_run_config, with_changes
 from sim_core.errors import ConfigError, ModelError
 from sim_core.loop.platform_config import AxisLimits
+from sim_core.run_config import load_run_config, with_changes
 from sim_core.studies.loop_stability import ideal_platform, stability_vs_delay
 from sim_core.studies.profile import load_profile
 from sim_core.studies.simulation import simulate_freeflight, simulate_hybrid

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import yaml
 
-from sim_core.config.run_config import load_run_config, run_config_text, with_changes
 from sim_core.errors import ConfigError
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.hybrid.specimen import specimen_config
 from sim_core.model.assembly import build_parts
+from sim_core.run_config import load_run_config, run_config_text, with_changes
 from sim_core.studies.simulation import simulate_freeflight, simulate_hybrid
 
 

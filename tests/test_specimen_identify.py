@@ -19,16 +19,16 @@ import pytest
 import yaml
 
 from ros_nodes.cli.main import main
-from sim_core.config.run_config import (
+from sim_core.errors import RecordError
+from sim_core.hybrid.specimen import scaled_wing, specimen_config
+from sim_core.loop.platform_config import PlatformConfig
+from sim_core.model.assembly import build_parts
+from sim_core.run_config import (
     DEFAULT_RUN_CONFIG,
     RunConfig,
     load_run_config,
     with_changes,
 )
-from sim_core.errors import RecordError
-from sim_core.hybrid.specimen import scaled_wing, specimen_config
-from sim_core.loop.platform_config import PlatformConfig
-from sim_core.model.assembly import build_parts
 from sim_core.structure.beam_config import load_beam_config
 from sim_core.structure.modal import mass_properties
 from sim_core.studies.multisine import ExcitationConfig, design_excitation

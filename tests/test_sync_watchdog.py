@@ -64,8 +64,8 @@ def test_resume_starts_fresh_windows_and_watches_again() -> None:
 def test_a_stop_mid_gust_ends_done_not_out_of_sync(rig_name: str) -> None:
     """The supervisor's stop at the gust's peak opens the loop: the platform brakes and returns
     to neutral while the model's target moves on; the run ends done, the monitor stays quiet."""
-    from sim_core.config.run_config import load_run_config, with_changes
     from sim_core.loop.platform_config import PlatformConfig
+    from sim_core.run_config import load_run_config, with_changes
     from sim_core.studies.simulation import simulate_hybrid
 
     config = with_changes(load_run_config(), loop={"duration_s": 1.5}, faults={"stop_at_s": 0.3})

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from sim_core.config.run_config import load_run_config, with_changes
 from sim_core.errors import ConfigError
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.compensation.prediction import PredictiveModel
@@ -35,6 +34,7 @@ from sim_core.model.washout import (
     wash_out_heave,
     wash_out_heave_outputs,
 )
+from sim_core.run_config import load_run_config, with_changes
 from sim_core.studies import loop_stability
 from sim_core.studies.loop_stability import stability_vs_delay
 from sim_core.studies.simulation import PLATFORM_HEAVE, simulate_freeflight, simulate_hybrid

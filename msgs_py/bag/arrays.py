@@ -259,7 +259,7 @@ BEFORE_COMPENSATION: Final = (
 
 
 def recorded_config(arrays: BagArrays) -> tuple[Any, str]:
-    """The :class:`~sim_core.config.run_config.RunConfig` a bag was recorded with, and a note
+    """The :class:`~sim_core.run_config.RunConfig` a bag was recorded with, and a note
     ("" or :data:`BEFORE_COMPENSATION`).
 
     A bag records its whole resolved config. One without a ``compensation`` section was recorded
@@ -270,7 +270,7 @@ def recorded_config(arrays: BagArrays) -> tuple[Any, str]:
 
     import yaml
 
-    from sim_core.config.run_config import run_config_from_mapping
+    from sim_core.run_config import run_config_from_mapping
 
     if not arrays.config_text:
         raise DataError(

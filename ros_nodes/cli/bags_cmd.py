@@ -140,7 +140,7 @@ def _profile(work: Path, duration_s: float) -> Path:
     """The free-flight profile of the default config over ``duration_s`` (what ``hybrid-tunnel
     simulate freeflight --duration S`` writes as profile.csv)."""
     from ros_nodes.cli.simulate_cmd import write_freeflight_profile
-    from sim_core.config.run_config import load_run_config, with_changes
+    from sim_core.run_config import load_run_config, with_changes
     from sim_core.studies.simulation import simulate_freeflight
 
     config = with_changes(load_run_config(), loop={"duration_s": duration_s})

@@ -11,14 +11,14 @@ from typing import Any
 
 import numpy as np
 
-from sim_core.config.run_config import (
+from sim_core.config.schema import load_yaml
+from sim_core.errors import ConfigError
+from sim_core.run_config import (
     RunConfig,
     load_run_config,
     run_config_from_mapping,
     with_changes,
 )
-from sim_core.config.schema import load_yaml
-from sim_core.errors import ConfigError
 
 
 def is_wing_config(path: Path | None) -> bool:
@@ -65,7 +65,7 @@ def aerodynamics_source(path: Path | None) -> str:
 
 
 def _default_path() -> Path:
-    from sim_core.config.run_config import DEFAULT_RUN_CONFIG
+    from sim_core.run_config import DEFAULT_RUN_CONFIG
 
     return DEFAULT_RUN_CONFIG
 

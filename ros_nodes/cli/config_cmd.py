@@ -9,9 +9,9 @@ from typing import Any
 import yaml
 
 from ros_nodes.cli.common import is_wing_config, load_any_config
-from sim_core.config.run_config import run_config_text, schema_markdown
 from sim_core.model.assembly import build_parts, clamped_wing
 from sim_core.run.preflight import check_run
+from sim_core.run_config import run_config_text, schema_markdown
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]

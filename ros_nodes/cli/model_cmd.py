@@ -8,10 +8,10 @@ from pathlib import Path
 
 from ros_nodes.cli.common import load_any_config
 from sim_core import __version__
-from sim_core.config.run_config import run_config_text
 from sim_core.loop.substructure import SUBSTRUCTURE_KIND, load_substructure
 from sim_core.model.assembly import build_parts, numerical_substructure
 from sim_core.model.statespace import save_model
+from sim_core.run_config import run_config_text
 
 DESCRIPTION = """Build the numerical substructure (the rest of the aircraft, driven by the measured
 root loads) of a config and save it as a model artifact (docs/model_artifact.md) that the model

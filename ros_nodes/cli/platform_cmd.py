@@ -13,12 +13,12 @@ import numpy as np
 import yaml
 
 from ros_nodes.cli.common import load_any_config, output_dir, write_json
-from sim_core.config.run_config import RunConfig, run_config_text
 from sim_core.config.schema import to_mapping
 from sim_core.errors import ConfigError
 from sim_core.loop.assumed_platform import AssumedPlatform, write_assumed_platform
 from sim_core.loop.platform_config import PRESETS, PlatformConfig
 from sim_core.loop.simulated_platform import Platform
+from sim_core.run_config import RunConfig, run_config_text
 from sim_core.studies.identify import AxisFit, Record, check_fits, identify, record_offline
 from sim_core.studies.identify_run import MIN_BAND_HZ, RunAxisFit
 from sim_core.studies.multisine import Excitation, ExcitationConfig, design_excitation

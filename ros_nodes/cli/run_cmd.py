@@ -160,7 +160,7 @@ def _own_profile(config_path: Path | None, duration_s: float | None, work: Path)
     """The free-flight response of the run's config as a motion profile in ``work``: over the
     config's duration, or the run's when that is longer (a shorter run plays its beginning)."""
     from ros_nodes.cli.simulate_cmd import write_freeflight_profile
-    from sim_core.config.run_config import load_run_config, with_changes
+    from sim_core.run_config import load_run_config, with_changes
     from sim_core.studies.simulation import simulate_freeflight
 
     config = load_run_config(config_path)
@@ -191,8 +191,8 @@ def _console_options(args: argparse.Namespace) -> ConsoleOptions | None:
 
 
 def handle(args: argparse.Namespace) -> int:
-    from sim_core.config.run_config import load_run_config
     from sim_core.run.preflight import check_run, drift_warning
+    from sim_core.run_config import load_run_config
 
     def say(text: str) -> None:
         print(text, flush=True)

@@ -24,11 +24,11 @@ from ros_nodes.cli.simulate_margin import (
 )
 from sim_core import __version__
 from sim_core.aero.gusts import GUST_KINDS
-from sim_core.config.run_config import RunConfig, run_config_text, with_changes
 from sim_core.errors import ConfigError
 from sim_core.hybrid.specimen import specimen_parts
 from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.run.preflight import check_envelope
+from sim_core.run_config import RunConfig, run_config_text, with_changes
 from sim_core.studies.compensated_stability import delay_margin
 from sim_core.studies.compensation_table import tunnel_parts
 from sim_core.studies.loop_stability import ideal_platform, stability_vs_delay

@@ -8,9 +8,9 @@ from pathlib import Path
 from typing import Any
 
 from ros_nodes.cli.common import progress_bar, write_json
-from sim_core.config.run_config import RunConfig
 from sim_core.errors import ConfigError
 from sim_core.model.assembly import Parts
+from sim_core.run_config import RunConfig
 from sim_core.studies.compensation_table import tunnel_parts
 from sim_core.studies.margin_map import DEFAULT_TOLERANCE, margin_map, stiffer
 

@@ -14,12 +14,12 @@ import numpy as np
 
 from ros_nodes.cli.beam_fit_cmd import write_beam_yaml
 from ros_nodes.cli.common import load_any_config, output_dir, write_json
-from sim_core.config.run_config import RunConfig, run_config_text
 from sim_core.config.schema import to_mapping
 from sim_core.errors import ConfigError
 from sim_core.hybrid.specimen import specimen_config, specimen_parts
 from sim_core.loop.platform_config import PRESETS, PlatformConfig
 from sim_core.model.assembly import build_parts
+from sim_core.run_config import RunConfig, run_config_text
 from sim_core.studies.multisine import Excitation, ExcitationConfig, design_excitation
 from sim_core.studies.specimen_identify import (
     Limits,

@@ -41,7 +41,7 @@ class Launch:
     """One run: processes, the launcher's own rclpy node, and the orderly shutdown."""
 
     def __init__(self, options: RunOptions, printer: Callable[[str], None] = print) -> None:
-        from sim_core.config.run_config import load_run_config
+        from sim_core.run_config import load_run_config
 
         if options.mode not in RUN_MODES:
             raise ConfigError(f"mode = {options.mode!r}: expected feedback or feedforward")

@@ -1,7 +1,7 @@
 """The hybrid loop composed: its stages built once from a run config and stepped alike.
 
 :mod:`~sim_core.hybrid.builder` is the one place that reads a
-:class:`~sim_core.config.run_config.RunConfig` to build the tick's stages (each stage takes its
+:class:`~sim_core.run_config.RunConfig` to build the tick's stages (each stage takes its
 own config section and the period); :mod:`~sim_core.hybrid.model_stage` and
 :mod:`~sim_core.hybrid.setpoint_stage` are the two composite stages the nodes step (the model with
 its prediction, injected faults and synchronisation watchdog; the envelope guard with the command

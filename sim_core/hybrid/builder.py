@@ -29,7 +29,6 @@ played ahead by each axis's ``(n_a + 1) period_s``.
 from __future__ import annotations
 
 from sim_core.aero.gusts import GustField
-from sim_core.config.run_config import RunConfig
 from sim_core.hybrid.model_stage import ModelStage
 from sim_core.hybrid.setpoint_stage import SetpointStage
 from sim_core.hybrid.specimen import specimen_parts
@@ -59,6 +58,7 @@ from sim_core.run.policy import RunPolicy
 from sim_core.run.supervisor import RunSupervisor
 from sim_core.run.sync_watchdog import SyncWatchdog
 from sim_core.run.watchdog import DivergenceWatchdog
+from sim_core.run_config import RunConfig
 
 PerAxis = tuple[int, int]
 

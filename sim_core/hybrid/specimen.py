@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from sim_core.config.run_config import RunConfig, with_changes
 from sim_core.model.assembly import Parts, build_parts
+from sim_core.run_config import RunConfig, with_changes
 from sim_core.structure.beam_config import BeamConfig
 
 

@@ -23,7 +23,7 @@ from sim_core.model.assembly import Parts, check_step, platform_wing
 from sim_core.model.statespace import DiscreteStepper, discretize
 
 if TYPE_CHECKING:
-    from sim_core.config.run_config import BalanceConfig
+    from sim_core.run_config import BalanceConfig
 
 FloatArray = NDArray[np.float64]
 

@@ -38,18 +38,21 @@ from __future__ import annotations
 import dataclasses
 import functools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from sim_core.aero.strip import Strip, StripAeroModel, strip_model
-from sim_core.config.run_config import RunConfig
 from sim_core.errors import ConfigError, ModelError
 from sim_core.model.aircraft import RigidBody, TailModel, rest_of_aircraft, tail_model
 from sim_core.model.statespace import StateSpace
 from sim_core.structure.beam_config import BeamConfig
 from sim_core.structure.fem import N_DOF_PER_NODE, RX, RY, UZ, BeamModel, build_beam, hermite
 from sim_core.structure.modal import Modes, modal_analysis, rigid_body_vectors
+
+if TYPE_CHECKING:  # the run config sits above the parts it assembles
+    from sim_core.run_config import RunConfig
 
 FloatArray = NDArray[np.float64]
 

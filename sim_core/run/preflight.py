@@ -12,8 +12,8 @@ refused with the first violated bound, the required and the available figure.
 
 from __future__ import annotations
 
-from sim_core.config.run_config import RunConfig
 from sim_core.errors import ConfigError
+from sim_core.run_config import RunConfig
 from sim_core.studies.simulation import simulate_freeflight
 
 PLAUSIBLE_DELAY_S = 0.2

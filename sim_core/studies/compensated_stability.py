@@ -54,7 +54,6 @@ from typing import Any, Literal
 
 import numpy as np
 
-from sim_core.config.run_config import RunConfig
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.loop.platform_config import PlatformConfig
@@ -69,6 +68,7 @@ from sim_core.model.assembly import (
 )
 from sim_core.model.statespace import StateSpace, discretize
 from sim_core.model.washout import heave_washout
+from sim_core.run_config import RunConfig
 from sim_core.structure.fit.blas_threads import single_blas_thread
 from sim_core.studies.loop_stability import GROWTH_TOLERANCE, KINEMATICS, _growth, platform_model
 

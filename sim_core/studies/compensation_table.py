@@ -13,12 +13,12 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from sim_core.config.run_config import RunConfig
 from sim_core.hybrid.specimen import scaled_wing
 from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.loop.platform_config import PlatformConfig
 from sim_core.model.assembly import Parts, build_parts
+from sim_core.run_config import RunConfig
 from sim_core.structure.beam_config import BeamConfig
 from sim_core.studies.simulation import simulate_hybrid
 

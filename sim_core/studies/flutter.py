@@ -24,10 +24,10 @@ from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
 from sim_core.aero.typical_section import find_flutter
-from sim_core.config.run_config import RunConfig
 from sim_core.errors import ConfigError
 from sim_core.model.assembly import Parts, build_parts, clamped_wing, free_flight
 from sim_core.model.statespace import StateSpace
+from sim_core.run_config import RunConfig
 from sim_core.structure.fem import N_DOF_PER_NODE, RX, RY, RZ, UX, UZ
 
 FloatArray = NDArray[np.float64]
@@ -191,7 +191,7 @@ def with_aero_options(
     damping_ratio: float | None = None,
 ) -> RunConfig:
     """The config with the given aerodynamic and structural options replaced (None: keep)."""
-    from sim_core.config.run_config import with_changes
+    from sim_core.run_config import with_changes
 
     aero = {"density_kg_m3": density_kg_m3, "lift_slope": lift_slope, "n_strips": n_strips}
     structure = {"n_modes": n_modes, "damping_ratio": damping_ratio}

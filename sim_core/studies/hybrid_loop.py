@@ -32,13 +32,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim_core.config.run_config import RunConfig
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.tick import KernelStatus, Motion, motion
 from sim_core.model.assembly import Parts
 from sim_core.run.guard import SetpointGuard
 from sim_core.run.policy import RunPolicy
 from sim_core.run.supervisor import TickInput
+from sim_core.run_config import RunConfig
 
 OFFLINE_DETAIL = "feedback run, offline clock"
 

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sim_core.config.run_config import RunConfig
 from sim_core.loop.platform_config import PlatformConfig, ServoAxisConfig
 from sim_core.loop.simulated_platform import servo_discretization, servo_foh
 from sim_core.loop.substructure import target_model
@@ -37,6 +36,7 @@ from sim_core.model.assembly import (
 )
 from sim_core.model.statespace import StateSpace, discretize
 from sim_core.model.washout import heave_washout
+from sim_core.run_config import RunConfig
 
 FloatArray = NDArray[np.float64]
 GROWTH_TOLERANCE = 1e-6

@@ -28,9 +28,9 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from sim_core.config.run_config import RunConfig, with_changes
 from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.model.assembly import Parts, build_parts
+from sim_core.run_config import RunConfig, with_changes
 from sim_core.studies.compensated_stability import (
     AXIS_SETS,
     GROWTH_TOLERANCE,

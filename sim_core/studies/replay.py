@@ -4,7 +4,7 @@ A hybrid run records, per loop period k (stamp ``t_k``), the balance wrench ``w_
 platform motion ``m_k`` (positions, velocities, accelerations), the model's target ``r_k`` and the
 platform setpoint ``s_k`` (both ``(3, 2)``: rows position, velocity, acceleration; columns heave
 in m, pitch in rad). The nodes are deterministic functions of these, so, on the same
-:class:`~sim_core.config.run_config.RunConfig`:
+:class:`~sim_core.run_config.RunConfig`:
 
 - *model*: a fresh model stage (:meth:`~sim_core.hybrid.builder.LoopBuilder.model`, the
   node's) stepped with
@@ -37,13 +37,13 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sim_core.config.run_config import RunConfig
 from sim_core.errors import DataError
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.setpoints import COMMANDS, SetpointConfig
 from sim_core.loop.tick import KernelStatus
 from sim_core.model.assembly import ACCELERATIONS, MOTION, RATES, Parts
 from sim_core.run.guard import GuardStatus
+from sim_core.run_config import RunConfig
 from sim_core.studies.profile import Profile
 
 FloatArray = NDArray[np.float64]

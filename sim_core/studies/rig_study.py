@@ -27,10 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from sim_core.config.run_config import RunConfig
 from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.loop.platform_config import PlatformConfig, ServoAxisConfig
 from sim_core.loop.simulated_platform import Platform
+from sim_core.run_config import RunConfig
 from sim_core.studies.identify import check_fits, identify, record_offline
 from sim_core.studies.multisine import ExcitationConfig, design_excitation
 from sim_core.studies.simulation import simulate_hybrid

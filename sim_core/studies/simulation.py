@@ -18,7 +18,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim_core.aero.gusts import TURBULENCE_KINDS, GustField
-from sim_core.config.run_config import RunConfig
 from sim_core.errors import ConfigError
 from sim_core.model.assembly import (
     ACCELERATIONS,
@@ -37,6 +36,7 @@ from sim_core.model.washout import wash_out
 from sim_core.run.fidelity import judged
 from sim_core.run.policy import RunPolicy
 from sim_core.run.states import RunState
+from sim_core.run_config import RunConfig
 from sim_core.studies import metrics
 from sim_core.studies.hybrid_loop import HybridLoop
 

@@ -43,12 +43,12 @@ from numpy.typing import NDArray
 from scipy.ndimage import uniform_filter1d
 from scipy.optimize import least_squares
 
-from sim_core.config.run_config import RunConfig, with_changes
 from sim_core.errors import RecordError
 from sim_core.hybrid.specimen import scaled_wing, specimen_config
 from sim_core.loop.platform_config import AxisLimits
 from sim_core.model.aircraft import helmbold_lift_slope
 from sim_core.model.assembly import Parts, platform_wing
+from sim_core.run_config import RunConfig, with_changes
 from sim_core.structure.beam_config import BeamConfig
 from sim_core.studies.multisine import Excitation
 from sim_core.studies.specimen_model import (

@@ -39,10 +39,10 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from sim_core.config.run_config import BalanceConfig, RunConfig, with_changes
 from sim_core.hybrid.specimen import scaled_wing
 from sim_core.model.assembly import ACCELERATIONS, MOTION, RATES, Parts, build_parts, platform_wing
 from sim_core.model.statespace import StateSpace
+from sim_core.run_config import BalanceConfig, RunConfig, with_changes
 from sim_core.structure.beam_config import BeamConfig
 from sim_core.structure.fem import build_beam
 from sim_core.structure.modal import modes_of

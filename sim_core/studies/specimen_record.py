@@ -24,13 +24,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sim_core.config.run_config import RunConfig, with_changes
 from sim_core.errors import RecordError
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.platform_config import AxisLimits
 from sim_core.loop.simulated_platform import Platform
 from sim_core.loop.tick import AXES
 from sim_core.model.assembly import WRENCH, build_parts
+from sim_core.run_config import RunConfig, with_changes
 from sim_core.studies.identify import MIN_SNR, Record, check_record, record_offline
 from sim_core.studies.multisine import AxisSegment, Excitation
 from sim_core.studies.specimen_model import LOADS, still_air

@@ -5,6 +5,10 @@ model, loop and the injected faults, one typed section each (schema in ``docs/ru
 shipped in ``sim_core/data``) or an inline wing mapping; everything else is inline. The shipped
 default, ``sim_core/data/default_run.yaml``, is the thesis wing on the thesis aircraft at 20 m/s
 in a 1-cosine gust on the default simulated platform.
+
+It assembles the sections of the parts (aero, loop, model, run, structure, ticks) and so sits above
+them, at the top of :mod:`sim_core`, below only the tick's builder (:mod:`sim_core.hybrid`) and
+the studies; :mod:`sim_core.config` keeps the schema it is written in.
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ from sim_core.structure.beam_config import (
 )
 from sim_core.ticks.step_gate import LockstepConfig
 
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+DATA_DIR = Path(__file__).resolve().parent / "data"
 DEFAULT_RUN_CONFIG = DATA_DIR / "default_run.yaml"
 
 
