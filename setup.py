@@ -29,16 +29,16 @@ from setuptools import Distribution, setup
 
 PACKAGE = "hybrid_tunnel"
 NODES = {
-    "load_source": "load_source",
-    "model": "model_node",
-    "setpoint_publisher": "setpoint_node",
-    "platform": "platform_node",
-    "profile_player": "profile_player",
-    "supervisor": "supervisor",
-    "recorder": "recorder",
-    "lockstep_clock": "lockstep",
-    "bag_player": "bag_player",
-    "console": "console.node",
+    "load_source": "nodes.load_source",
+    "model": "nodes.aeroelastic_model",
+    "setpoint_publisher": "nodes.setpoint_publisher",
+    "platform": "nodes.motion_platform",
+    "profile_player": "nodes.profile_player",
+    "supervisor": "nodes.supervisor",
+    "recorder": "nodes.recorder",
+    "lockstep_clock": "nodes.lockstep_clock",
+    "bag_player": "nodes.bag_player",
+    "console": "nodes.console",
 }
 """``ros2 run`` executable name -> module of :mod:`ros_nodes` (console scripts in pyproject)."""
 

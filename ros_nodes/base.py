@@ -3,8 +3,8 @@ and the ``main()`` wrapper (init / spin / destroy / shutdown).
 
 Clock modes (DESIGN.md section 3): ``realtime`` (the platform ticks on a wall timer at the loop
 rate, everything else is data-driven) and ``lockstep`` (every node runs with ``use_sim_time`` on
-the ``/clock`` of :mod:`ros_nodes.lockstep` and is purely data-driven). Nodes stamp their outputs
-with the stamp of the input they answer, so a step's messages all carry ``t_k``.
+the ``/clock`` of :mod:`ros_nodes.nodes.lockstep_clock` and is purely data-driven). Nodes stamp
+their outputs with the stamp of the input they answer, so a step's messages all carry ``t_k``.
 """
 
 from __future__ import annotations

@@ -28,15 +28,15 @@ CONSOLE: Final = "console"
 """The operator console (never a required node: a run goes on without it)."""
 
 MODULES: Final[dict[str, str]] = {
-    LOAD_SOURCE: "ros_nodes.load_source",
-    MODEL: "ros_nodes.model_node",
-    SETPOINT: "ros_nodes.setpoint_node",
-    PLATFORM: "ros_nodes.platform_node",
-    PROFILE_PLAYER: "ros_nodes.profile_player",
-    SUPERVISOR: "ros_nodes.supervisor",
-    RECORDER: "ros_nodes.recorder",
-    LOCKSTEP: "ros_nodes.lockstep",
-    CONSOLE: "ros_nodes.console.node",
+    LOAD_SOURCE: "ros_nodes.nodes.load_source",
+    MODEL: "ros_nodes.nodes.aeroelastic_model",
+    SETPOINT: "ros_nodes.nodes.setpoint_publisher",
+    PLATFORM: "ros_nodes.nodes.motion_platform",
+    PROFILE_PLAYER: "ros_nodes.nodes.profile_player",
+    SUPERVISOR: "ros_nodes.nodes.supervisor",
+    RECORDER: "ros_nodes.nodes.recorder",
+    LOCKSTEP: "ros_nodes.nodes.lockstep_clock",
+    CONSOLE: "ros_nodes.nodes.console",
 }
 """Node name -> module run as ``python -m MODULE``."""
 

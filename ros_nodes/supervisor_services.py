@@ -1,6 +1,6 @@
 """The supervisor's services: arm, start, stop and e-stop answered from the run state machine.
 
-A mixin of :class:`ros_nodes.supervisor.Supervisor`: each handler asks the machine
+A mixin of :class:`ros_nodes.nodes.supervisor.Supervisor`: each handler asks the machine
 (:class:`sim_core.run.supervisor.RunSupervisor`) and the node watch (:mod:`sim_core.run.liveness`)
 and answers std_srvs/Trigger with success and the reason in words.
 """

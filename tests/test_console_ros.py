@@ -249,8 +249,8 @@ def test_the_console_node_has_no_token_parameter_and_serves_with_the_environment
 ):
     from rclpy.parameter import Parameter
 
-    from ros_nodes.console.node import Console
     from ros_nodes.console.server import HOSTS_ENV, TOKEN_ENV
+    from ros_nodes.nodes.console import Console
     from tests.ros_harness import NodeSet
 
     monkeypatch.setenv(TOKEN_ENV, TOKEN)

@@ -59,16 +59,16 @@ def _schema_names() -> set[str]:
 def _built_nodes(tmp_path: Path, context: Any) -> Iterator[Any]:
     from rclpy.parameter import Parameter
 
-    from ros_nodes.bag_player import BagPlayer
-    from ros_nodes.console.node import Console
-    from ros_nodes.load_source import LoadSource
-    from ros_nodes.lockstep import LockstepClock
-    from ros_nodes.model_node import AeroelasticModel
-    from ros_nodes.platform_node import MotionPlatform
-    from ros_nodes.profile_player import ProfilePlayer
-    from ros_nodes.recorder import Recorder
-    from ros_nodes.setpoint_node import SetpointPublisher
-    from ros_nodes.supervisor import Supervisor
+    from ros_nodes.nodes.aeroelastic_model import AeroelasticModel
+    from ros_nodes.nodes.bag_player import BagPlayer
+    from ros_nodes.nodes.console import Console
+    from ros_nodes.nodes.load_source import LoadSource
+    from ros_nodes.nodes.lockstep_clock import LockstepClock
+    from ros_nodes.nodes.motion_platform import MotionPlatform
+    from ros_nodes.nodes.profile_player import ProfilePlayer
+    from ros_nodes.nodes.recorder import Recorder
+    from ros_nodes.nodes.setpoint_publisher import SetpointPublisher
+    from ros_nodes.nodes.supervisor import Supervisor
 
     profile = write_profile(tmp_path / "profile.csv")
     overrides = {

@@ -31,16 +31,16 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGE = "hybrid_tunnel"
 # ros2 run executable -> ros_nodes module, written out here independently of setup.py
 NODES = {
-    "load_source": "load_source",
-    "model": "model_node",
-    "setpoint_publisher": "setpoint_node",
-    "platform": "platform_node",
-    "profile_player": "profile_player",
-    "supervisor": "supervisor",
-    "recorder": "recorder",
-    "lockstep_clock": "lockstep",
-    "bag_player": "bag_player",
-    "console": "console.node",
+    "load_source": "nodes.load_source",
+    "model": "nodes.aeroelastic_model",
+    "setpoint_publisher": "nodes.setpoint_publisher",
+    "platform": "nodes.motion_platform",
+    "profile_player": "nodes.profile_player",
+    "supervisor": "nodes.supervisor",
+    "recorder": "nodes.recorder",
+    "lockstep_clock": "nodes.lockstep_clock",
+    "bag_player": "nodes.bag_player",
+    "console": "nodes.console",
 }
 EXEC_DEPENDS = {
     "rclpy",

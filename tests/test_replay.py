@@ -350,7 +350,7 @@ def test_live_model_node_reproduces_recorded_targets(
     from rclpy.parameter import Parameter
 
     from ros_nodes import names
-    from ros_nodes.bag_player import BagPlayer
+    from ros_nodes.nodes.bag_player import BagPlayer
     from tests import ros_harness
 
     monkeypatch.setattr(ros_harness, "TEST_DOMAINS", (170, 189))
@@ -409,7 +409,7 @@ def test_bag_player_without_a_model_stalls_within_its_timeout(
 ) -> None:
     from rclpy.parameter import Parameter
 
-    from ros_nodes.bag_player import BagPlayer
+    from ros_nodes.nodes.bag_player import BagPlayer
     from tests import ros_harness
 
     monkeypatch.setattr(ros_harness, "TEST_DOMAINS", (170, 189))

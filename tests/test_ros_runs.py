@@ -241,7 +241,7 @@ def test_launcher_reports_a_node_that_dies_and_the_supervisor_faults(tmp_path: P
     try:
         wait_line(process, "running (", 120.0)
         found = subprocess.run(
-            ["pgrep", "-P", str(process.pid), "-f", "ros_nodes.load_source"],
+            ["pgrep", "-P", str(process.pid), "-f", "ros_nodes.nodes.load_source"],
             capture_output=True,
             text=True,
             check=False,

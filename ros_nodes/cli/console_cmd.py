@@ -94,6 +94,6 @@ def run_console(args: argparse.Namespace) -> int:
     if args.allow_host:
         given = [os.environ.get(HOSTS_ENV, ""), *args.allow_host]
         os.environ[HOSTS_ENV] = ",".join(name for name in given if name)
-    from ros_nodes.console import node
+    from ros_nodes.nodes import console
 
-    return node.main(["hybrid-tunnel-console", *console_parameters(args)])
+    return console.main(["hybrid-tunnel-console", *console_parameters(args)])

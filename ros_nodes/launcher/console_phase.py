@@ -44,7 +44,7 @@ class Launch(Protocol):
 
 
 NODE_NAME = "console"
-MODULE = "ros_nodes.console.node"
+MODULE = "ros_nodes.nodes.console"
 
 
 @dataclass(frozen=True)

@@ -9,13 +9,14 @@ in m, pitch in rad). The nodes are deterministic functions of these, so, on the 
 - *model*: a fresh model stage (:meth:`~sim_core.hybrid.builder.LoopBuilder.model`, the
   node's) stepped with
   ``(t_k, (w_k, a_k))``, ``a_k`` the measured acceleration row of ``m_k`` and ``t_k`` counted
-  from the first wrench, reproduces ``r_k`` (what :mod:`ros_nodes.model_node` does on each wrench);
+  from the first wrench, reproduces ``r_k`` (what :mod:`ros_nodes.nodes.aeroelastic_model` does
+  on each wrench);
   with the config's model-side prediction, that stage replaces the kernel and takes all of
   ``m_k``, as in the node;
 - *setpoints*: a fresh setpoint stage (:meth:`~sim_core.hybrid.builder.LoopBuilder.setpoints`:
   the envelope guard, then the config's command stage watching ``m_k``) stepped with ``r_k``,
   given the supervisor's mode commands (``track``, ``brake``, ``return_to_neutral``) before the
-  targets they preceded, reproduces ``s_k`` (what :mod:`ros_nodes.setpoint_node` does);
+  targets they preceded, reproduces ``s_k`` (what :mod:`ros_nodes.nodes.setpoint_publisher` does);
 - *profile* (feedforward): the motion profile sampled as the profile player samples it, at ``t_k``
   counted from the first measured state and played ahead by the config's lead
   (:meth:`~sim_core.hybrid.builder.LoopBuilder.profile_lead_s`, per axis), reproduces ``r_k``.
