@@ -100,7 +100,7 @@ class BagStreamWriter:
     chunk_size_bytes : uncompressed chunk size at which a chunk is closed and written.
     flush_interval_ns : monotonic time after which an open chunk is closed anyway; None: never.
     compression : chunk compression; ``zstd`` and ``lz4`` both come with the ``mcap`` package.
-    spill_dir : directory of the anonymous chunk-index file (:mod:`msgs_py.mcap_stream`).
+    spill_dir : directory of the anonymous chunk-index file (:mod:`msgs_py.bag.mcap_writer`).
     file_name : the MCAP file's name, as ``metadata.yaml`` and the rosbag2 record list it.
     on_new_topic : called after a topic is added (the directory rewrites ``metadata.yaml``).
     """
