@@ -3,8 +3,8 @@ and the ``main()`` wrapper (init / spin / destroy / shutdown).
 
 Clock modes (DESIGN.md section 3): ``realtime`` (the platform ticks on a wall timer at the loop
 rate, everything else is data-driven) and ``lockstep`` (every node runs with ``use_sim_time`` on
-the ``/clock`` of :mod:`ros_nodes.lockstep` and is purely data-driven). Nodes stamp their outputs
-with the stamp of the input they answer, so a step's messages all carry ``t_k``.
+the ``/clock`` of :mod:`ros_nodes.nodes.lockstep_clock` and is purely data-driven). Nodes stamp
+their outputs with the stamp of the input they answer, so a step's messages all carry ``t_k``.
 """
 
 from __future__ import annotations
@@ -33,9 +33,9 @@ from ros_nodes.executor import LeanExecutor
 from ros_nodes.teardown import participant_teardown
 from ros_nodes.tunables import Tunables
 from sim_core.config.node_options import NodeOptions
-from sim_core.config.run_config import RunConfig, load_run_config
 from sim_core.errors import ConfigError, HybridTunnelError
 from sim_core.run.timebase import NS_PER_S
+from sim_core.run_config import RunConfig, load_run_config
 
 DIAGNOSTICS_PERIOD_S = 0.5
 EXECUTOR_ENV = "HYBRID_TUNNEL_EXECUTOR"
@@ -76,7 +76,7 @@ def declare_run_config(tunables: Tunables, sections: Sequence[str]) -> RunConfig
     """Load the run config of parameter ``config_file`` and expose ``sections`` as parameters.
 
     ``config_file`` empty means the shipped default run. Each named section of
-    :class:`~sim_core.config.run_config.RunConfig` (``platform``, ``supervisor``, ...) is
+    :class:`~sim_core.run_config.RunConfig` (``platform``, ``supervisor``, ...) is
     declared field by field (:func:`ros_nodes.params.declare_config`) with the file's values as
     defaults, and read back, so parameters override the file. Sections declared before (a
     managed node configured again) keep their parameters' current values.

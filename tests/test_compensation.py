@@ -9,7 +9,6 @@ import math
 import numpy as np
 import pytest
 
-from sim_core.config.run_config import load_run_config, run_config_from_mapping
 from sim_core.config.schema import to_mapping
 from sim_core.errors import ConfigError
 from sim_core.loop.assumed_platform import AssumedPlatform
@@ -17,6 +16,7 @@ from sim_core.loop.compensation.command import CommandCompensator
 from sim_core.loop.compensation.config import CompensationConfig
 from sim_core.loop.platform_config import PlatformConfig, ServoAxisConfig
 from sim_core.loop.simulated_platform import Platform
+from sim_core.run_config import load_run_config, run_config_from_mapping
 from sim_core.studies.simulation import simulate_hybrid
 
 DT = 0.001
@@ -192,8 +192,8 @@ def test_feedforward_profile_played_ahead_matches_in_time_and_amplitude(f_hz: fl
 
 def test_the_removed_adaptive_scheme_is_refused_by_name() -> None:
     """``delay: adaptive`` (measured to lose, removed) is refused with the schemes there are."""
-    from sim_core.config.run_config import with_changes
     from sim_core.errors import ConfigError
+    from sim_core.run_config import with_changes
 
     with pytest.raises(ConfigError, match="'model_prediction', 'extrapolation', 'none'"):
         with_changes(load_run_config(), compensation={"delay": "adaptive"})

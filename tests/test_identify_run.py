@@ -23,11 +23,11 @@ import numpy as np
 import pytest
 
 from ros_nodes.cli.main import main
-from sim_core.config.run_config import load_run_config
 from sim_core.errors import RecordError
 from sim_core.loop.assumed_platform import AssumedAxis, load_assumed_platform
 from sim_core.loop.platform_config import PlatformConfig
 from sim_core.loop.simulated_platform import Platform
+from sim_core.run_config import load_run_config
 from sim_core.studies.identify import Record
 from sim_core.studies.identify_run import identify_run, record_from_run
 from sim_core.studies.multisine import ExcitationConfig
@@ -125,7 +125,7 @@ def test_a_record_that_cannot_tell_the_delay_from_the_servo_is_refused() -> None
 def test_identify_from_the_reference_bag(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     """``platform identify --bag bags/feedback``: the recorded run's platform (its config: 1 ms,
     full feedforward) is found, a pure delay of 1 ms, written as the platform model file."""
-    from msgs_py.bag_arrays import read_bag_arrays, recorded_config
+    from msgs_py.bag.arrays import read_bag_arrays, recorded_config
 
     recorded, _ = recorded_config(read_bag_arrays(BAGS / "feedback"))
     out = tmp_path / "id"

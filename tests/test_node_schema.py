@@ -14,8 +14,8 @@ from typing import Any
 import pytest
 
 from sim_core.config import node_options
-from sim_core.config.run_config import RunConfig, load_run_config
 from sim_core.loop.setpoints import SetpointConfig
+from sim_core.run_config import RunConfig, load_run_config
 from tests.ros_harness import NodeSet, write_profile
 
 pytestmark = pytest.mark.ros
@@ -59,16 +59,16 @@ def _schema_names() -> set[str]:
 def _built_nodes(tmp_path: Path, context: Any) -> Iterator[Any]:
     from rclpy.parameter import Parameter
 
-    from ros_nodes.bag_player import BagPlayer
-    from ros_nodes.console.node import Console
-    from ros_nodes.load_source import LoadSource
-    from ros_nodes.lockstep import LockstepClock
-    from ros_nodes.model_node import AeroelasticModel
-    from ros_nodes.platform_node import MotionPlatform
-    from ros_nodes.profile_player import ProfilePlayer
-    from ros_nodes.recorder import Recorder
-    from ros_nodes.setpoint_node import SetpointPublisher
-    from ros_nodes.supervisor import Supervisor
+    from ros_nodes.nodes.aeroelastic_model import AeroelasticModel
+    from ros_nodes.nodes.bag_player import BagPlayer
+    from ros_nodes.nodes.console import Console
+    from ros_nodes.nodes.load_source import LoadSource
+    from ros_nodes.nodes.lockstep_clock import LockstepClock
+    from ros_nodes.nodes.motion_platform import MotionPlatform
+    from ros_nodes.nodes.profile_player import ProfilePlayer
+    from ros_nodes.nodes.recorder import Recorder
+    from ros_nodes.nodes.setpoint_publisher import SetpointPublisher
+    from ros_nodes.nodes.supervisor import Supervisor
 
     profile = write_profile(tmp_path / "profile.csv")
     overrides = {

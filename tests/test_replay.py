@@ -23,11 +23,11 @@ import pytest
 import yaml
 
 from msgs_py import topics
-from msgs_py.bag_arrays import read_bag_arrays, recorded_config, recorded_run
-from sim_core.config.run_config import RunConfig, run_config_from_mapping
+from msgs_py.bag.arrays import read_bag_arrays, recorded_config, recorded_run
 from sim_core.errors import DataError
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.run.guard import GuardStatus
+from sim_core.run_config import RunConfig, run_config_from_mapping
 from sim_core.studies.profile import load_profile
 from sim_core.studies.replay import (
     motion_differences,
@@ -331,11 +331,11 @@ def test_bag_opens_with_mcap_reader_and_holds_its_provenance(bag: dict) -> None:
 
 def test_replay_modules_do_not_load_rclpy() -> None:
     code = (
-        "import sys, sim_core.studies.replay, msgs_py.bag_arrays\n"
+        "import sys, sim_core.studies.replay, msgs_py.bag.arrays\n"
         "sys.exit(1 if 'rclpy' in sys.modules else 0)\n"
     )
     result = subprocess.run([sys.executable, "-c", code], timeout=60, check=False, cwd=REPO)
-    assert result.returncode == 0, "sim_core.studies.replay / msgs_py.bag_arrays imported rclpy"
+    assert result.returncode == 0, "sim_core.studies.replay / msgs_py.bag.arrays imported rclpy"
 
 
 # --- (b) on ROS: the bag player feeds the live model node ------------------------------------
@@ -348,7 +348,7 @@ def test_live_model_node_reproduces_recorded_targets(
     from rclpy.parameter import Parameter
 
     from ros_nodes import names
-    from ros_nodes.bag_player import BagPlayer
+    from ros_nodes.nodes.bag_player import BagPlayer
     from tests import ros_harness
 
     monkeypatch.setattr(ros_harness, "TEST_DOMAINS", (170, 189))
@@ -407,7 +407,7 @@ def test_bag_player_without_a_model_stalls_within_its_timeout(
 ) -> None:
     from rclpy.parameter import Parameter
 
-    from ros_nodes.bag_player import BagPlayer
+    from ros_nodes.nodes.bag_player import BagPlayer
     from tests import ros_harness
 
     monkeypatch.setattr(ros_harness, "TEST_DOMAINS", (170, 189))

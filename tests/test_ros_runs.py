@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from msgs_py import qos, topics
-from msgs_py.bag import control_payloads, is_finished
+from msgs_py.bag.reader import control_payloads, is_finished
 from ros_nodes import names
 from tests.ros_harness import (
     NodeSet,
@@ -121,7 +121,7 @@ def _offline_hybrid(tmp_path: Path, duration_s: float) -> dict[str, np.ndarray]:
     out = tmp_path / "offline.npz"
     code = (
         "import sys, numpy as np\n"
-        "from sim_core.config.run_config import load_run_config, with_changes\n"
+        "from sim_core.run_config import load_run_config, with_changes\n"
         "from sim_core.studies.simulation import simulate_hybrid\n"
         f"c = with_changes(load_run_config(), loop={{'duration_s': {duration_s}}})\n"
         "r = simulate_hybrid(c)\n"
@@ -241,7 +241,7 @@ def test_launcher_reports_a_node_that_dies_and_the_supervisor_faults(tmp_path: P
     try:
         wait_line(process, "running (", 120.0)
         found = subprocess.run(
-            ["pgrep", "-P", str(process.pid), "-f", "ros_nodes.load_source"],
+            ["pgrep", "-P", str(process.pid), "-f", "ros_nodes.nodes.load_source"],
             capture_output=True,
             text=True,
             check=False,

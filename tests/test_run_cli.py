@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from msgs_py import topics
-from msgs_py.bag import is_finished
+from msgs_py.bag.reader import is_finished
 from tests.ros_harness import latest_run, run_cli, start_cli
 
 pytestmark = pytest.mark.ros
@@ -50,7 +50,7 @@ def _fidelity_as_offline(summary: dict, config_path: Path | None = None) -> None
     """The run's own fidelity estimate over ROS is the offline loop's of the same config (the
     default one without ``config_path``) to 1e-6 (issue 18), and within a factor 1.5 of the
     run's true error against free flight."""
-    from sim_core.config.run_config import load_run_config, with_changes
+    from sim_core.run_config import load_run_config, with_changes
     from sim_core.studies.simulation import simulate_hybrid
 
     config = load_run_config(config_path)
@@ -70,7 +70,7 @@ def _unknown_delay_config(tmp_path: Path) -> Path:
     servos): issue 18's worst unknown delay, whole loop periods only."""
     import dataclasses
 
-    from sim_core.config.run_config import load_run_config, run_config_text, with_changes
+    from sim_core.run_config import load_run_config, run_config_text, with_changes
 
     config = load_run_config()
     rig = config.platform
@@ -137,7 +137,7 @@ def test_two_runs_started_together_in_one_out_each_get_a_complete_directory(
 
 def test_feedforward_without_profile_plays_the_configs_free_flight(tmp_path: Path) -> None:
     from ros_nodes.run_report import read_run
-    from sim_core.config.run_config import load_run_config
+    from sim_core.run_config import load_run_config
     from sim_core.studies.simulation import simulate_freeflight
 
     out = tmp_path / "runs"

@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 from msgs_py import topics
-from msgs_py.bag import read_bag
+from msgs_py.bag.reader import read_bag
 from ros_nodes import names
 from tests.test_faults import Rig, _series, open_bag
 
@@ -69,7 +69,7 @@ def offline_run(tmp_path: Path, faults: dict[str, float], duration_s: float) -> 
     out = tmp_path / "offline.npz"
     code = (
         "import json, sys, numpy as np\n"
-        "from sim_core.config.run_config import load_run_config, with_changes\n"
+        "from sim_core.run_config import load_run_config, with_changes\n"
         "from sim_core.run.guard import GuardConfig\n"
         "from sim_core.run.policy import RunPolicy\n"
         "from sim_core.studies.simulation import SETPOINT_COLUMNS, simulate_hybrid\n"

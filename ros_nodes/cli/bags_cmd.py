@@ -82,8 +82,8 @@ def _peak(values: Any) -> float:
 def expected_figures(bag: Path, *, tolerance: float = REPLAY_TOLERANCE) -> dict[str, Any]:
     """The figures of ``expected.json`` for the bag directory ``bag`` (read and replayed)."""
     from msgs_py import topics
-    from msgs_py.bag import read_metadata
-    from msgs_py.bag_arrays import read_bag_arrays, recorded_run
+    from msgs_py.bag.arrays import read_bag_arrays, recorded_run
+    from msgs_py.bag.reader import read_metadata
     from ros_nodes.cli.replay_cmd import replay_bag
 
     arrays = read_bag_arrays(bag)
@@ -140,7 +140,7 @@ def _profile(work: Path, duration_s: float) -> Path:
     """The free-flight profile of the default config over ``duration_s`` (what ``hybrid-tunnel
     simulate freeflight --duration S`` writes as profile.csv)."""
     from ros_nodes.cli.simulate_cmd import write_freeflight_profile
-    from sim_core.config.run_config import load_run_config, with_changes
+    from sim_core.run_config import load_run_config, with_changes
     from sim_core.studies.simulation import simulate_freeflight
 
     config = with_changes(load_run_config(), loop={"duration_s": duration_s})

@@ -4,18 +4,19 @@ A hybrid run records, per loop period k (stamp ``t_k``), the balance wrench ``w_
 platform motion ``m_k`` (positions, velocities, accelerations), the model's target ``r_k`` and the
 platform setpoint ``s_k`` (both ``(3, 2)``: rows position, velocity, acceleration; columns heave
 in m, pitch in rad). The nodes are deterministic functions of these, so, on the same
-:class:`~sim_core.config.run_config.RunConfig`:
+:class:`~sim_core.run_config.RunConfig`:
 
 - *model*: a fresh model stage (:meth:`~sim_core.hybrid.builder.LoopBuilder.model`, the
   node's) stepped with
   ``(t_k, (w_k, a_k))``, ``a_k`` the measured acceleration row of ``m_k`` and ``t_k`` counted
-  from the first wrench, reproduces ``r_k`` (what :mod:`ros_nodes.model_node` does on each wrench);
+  from the first wrench, reproduces ``r_k`` (what :mod:`ros_nodes.nodes.aeroelastic_model` does
+  on each wrench);
   with the config's model-side prediction, that stage replaces the kernel and takes all of
   ``m_k``, as in the node;
 - *setpoints*: a fresh setpoint stage (:meth:`~sim_core.hybrid.builder.LoopBuilder.setpoints`:
   the envelope guard, then the config's command stage watching ``m_k``) stepped with ``r_k``,
   given the supervisor's mode commands (``track``, ``brake``, ``return_to_neutral``) before the
-  targets they preceded, reproduces ``s_k`` (what :mod:`ros_nodes.setpoint_node` does);
+  targets they preceded, reproduces ``s_k`` (what :mod:`ros_nodes.nodes.setpoint_publisher` does);
 - *profile* (feedforward): the motion profile sampled as the profile player samples it, at ``t_k``
   counted from the first measured state and played ahead by the config's lead
   (:meth:`~sim_core.hybrid.builder.LoopBuilder.profile_lead_s`, per axis), reproduces ``r_k``.
@@ -23,7 +24,7 @@ in m, pitch in rad). The nodes are deterministic functions of these, so, on the 
 Differences are reported per signal (``target_heave_m``, ``setpoint_pitch_rate_rad_s``, ...): the
 largest absolute difference ``max_k |x_k - x_rec,k|`` in the signal's unit and the same divided by
 the recorded signal's peak ``max_k |x_rec,k|`` (relative). Everything here is pure: arrays in,
-arrays and numbers out; reading bags is :mod:`msgs_py.bag_arrays`' business.
+arrays and numbers out; reading bags is :mod:`msgs_py.bag.arrays`' business.
 """
 
 from __future__ import annotations
@@ -37,13 +38,13 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sim_core.config.run_config import RunConfig
 from sim_core.errors import DataError
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.setpoints import COMMANDS, SetpointConfig
 from sim_core.loop.tick import KernelStatus
 from sim_core.model.assembly import ACCELERATIONS, MOTION, RATES, Parts
 from sim_core.run.guard import GuardStatus
+from sim_core.run_config import RunConfig
 from sim_core.studies.profile import Profile
 
 FloatArray = NDArray[np.float64]
