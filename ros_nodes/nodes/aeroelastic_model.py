@@ -96,6 +96,8 @@ class AeroelasticModel(Node):
             "bad_inputs": self._bad_inputs,
         }
         values.update({f"status_{k.lower()}": v for k, v in self._stage.counts.items()})
+        if self._stage.steps:  # the fidelity figures as they stand (a fault freezes nothing)
+            values.update(self._stage.values())
         self.diagnostics.update(level, message, values, now=True)
 
     def _refuse(self, what: str, problem: str) -> None:
