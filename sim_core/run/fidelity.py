@@ -130,6 +130,7 @@ class FidelityEstimator:
         self._air_rows = list(ports.aircraft_motion)
         self.lead_periods = lead_periods
         self._targets = np.zeros((max(lead_periods) + 1, 3, 2))
+        self._wanted = np.zeros((3, 2))
         self._corrections = np.zeros((horizon_periods + 1, 2))
         self._mx_index = MOMENT_X
         self.reset()
@@ -170,24 +171,24 @@ class FidelityEstimator:
         k = self._k = self._k + 1
         size = self._targets.shape[0]
         lead_h, lead_p = self.lead_periods
-        wanted = np.empty((3, 2))
+        wanted = self._wanted
         wanted[:, 0] = self._targets[(k - lead_h) % size, :, 0]
         wanted[:, 1] = self._targets[(k - lead_p) % size, :, 1]
         self._targets[k % size] = target
         if self.paused or not (np.isfinite(measured).all() and np.isfinite(wrench).all()):
             return self.root_moment, self.fault_at_s is not None
         # the motion error: the correction's (c) minus the tracking error (e)
-        error = (measured - wanted).reshape(-1)  # -e, rows pos/vel/acc x axes, flattened
+        error = self.error_motion  # -e, rows pos/vel/acc x axes, flattened
+        np.subtract(measured.reshape(-1), wanted.reshape(-1), out=error)
         if self._aircraft is not None and correction is not None:
             history = self._corrections
             n = history.shape[0]
-            stale = history[(k - (n - 1)) % n].copy()  # dW of H ago
-            history[k % n] = correction
+            stale = history[(k - (n - 1)) % n]  # dW of H ago, read before it is overwritten
             self._air_in[self._loads] = stale - correction
+            history[k % n] = correction
             self._aircraft.step(self._air_in)
-            error = error + self._aircraft.output[self._air_rows]
+            error += self._aircraft.output[self._air_rows]
             np.maximum(self.correction_peak, np.abs(correction), out=self.correction_peak)
-        self.error_motion[:] = error
         self._wing_in[self._kin] = error
         self._wing.step(self._wing_in)
         d_mx = float(self._wing.output[self._mx])
