@@ -365,6 +365,7 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     # SIGUSR1 writes every thread's stack to stderr (the node's log): the launcher sends it to a
     # node that has not exited in time, before SIGKILL, so a hang leaves its place behind.
     faulthandler.register(names.STACK_DUMP_SIGNAL, all_threads=True)
+    faulthandler.enable(all_threads=True)  # a crash (SIGSEGV at exit, seen rarely) leaves its stack
     rclpy.init(args=list(args) if args is not None else sys.argv)
     process = _Process()
     exit_code = 0
