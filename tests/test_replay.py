@@ -366,11 +366,7 @@ def test_live_model_node_reproduces_recorded_targets(
                 "/**": {
                     "clock_mode": "lockstep",
                     "use_sim_time": True,
-                    "config_file": str(config_file),
-                    # the reference bag was recorded before the compensation existed: its model
-                    # node ran the bare substructure, which a config without the section now
-                    # compensates by default
-                    "compensation.enabled": False,
+                    "config_file": str(config_file),  # the bag's own, compensation included
                 }
             },
         )

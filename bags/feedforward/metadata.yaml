@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 999000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 6214
+  message_count: 7099
   topics_with_message_count:
   - topic_metadata:
       name: /balance/wrench
@@ -15,7 +15,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 10
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 9223372036
           nsec: 854775807
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-    message_count: 1001
+    message_count: 1000
   - topic_metadata:
       name: /diagnostics
       type: diagnostic_msgs/msg/DiagnosticArray
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 198
+    message_count: 85
   - topic_metadata:
       name: /model/target
       type: trajectory_msgs/msg/JointTrajectory
@@ -81,7 +81,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 10
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 9223372036
           nsec: 854775807
@@ -103,7 +103,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 10
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 9223372036
           nsec: 854775807
@@ -125,7 +125,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 10
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 9223372036
           nsec: 854775807
@@ -147,7 +147,7 @@ rosbag2_bagfile_information:
       - history: keep_last
         depth: 10
         reliability: reliable
-        durability: volatile
+        durability: transient_local
         deadline:
           sec: 9223372036
           nsec: 854775807
@@ -182,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e28ce254ca8abc06abf92773b74602cdbf116ed34fbaf294fb9f81da9f318eac
-    message_count: 8
+    message_count: 7
   - topic_metadata:
       name: /setpoint_publisher/command
       type: std_msgs/msg/String
@@ -227,6 +227,28 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
     message_count: 5
+  - topic_metadata:
+      name: /supervisor/verdict
+      type: diagnostic_msgs/msg/DiagnosticArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: transient_local
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
+    message_count: 1000
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -237,10 +259,10 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 999000000
-    message_count: 6214
+    message_count: 7099
   custom_data:
     software_version: 0.1.0
-    config_sha256: 8f22714f73dd4e78c29a2d0aa88c9c64007a2fdeb89619fa799279a2fad7fdc0
+    config_sha256: 57fea5fcbd6d223dad457d73a203601ed9589003cc57b92e658f36f9b8b87526
     mode: feedforward
     clock: lockstep
   ros_distro: jazzy
