@@ -2,7 +2,8 @@
 
 Offline ``simulate hybrid`` (the default gust, 2 s) on the cases a lab meets: a delay the
 compensator is not told, unequal axes, rigs drawn at random around a preset with the compensator
-told the nominal rig, and a specimen unlike its model. For each: the true normalised peak error
+told the nominal rig (these with the embedded default's specimen, the wing as built), and a
+specimen 10-15 % unlike its model. For each: the true normalised peak error
 of the root moment against the specimen's free flight (which a rig cannot see), the run's own
 estimate (sim_core.run.fidelity, from what a rig measures), whether the run was flagged out of
 tolerance (5 %), and the final state. Prints a Markdown table (README, "Can I trust this run?").
@@ -26,6 +27,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
+from sim_core.config.specimen import SpecimenConfig
 from sim_core.loop.platform_config import PlatformConfig
 from sim_core.run_config import RunConfig, load_run_config, with_changes
 from sim_core.studies.simulation import simulate_hybrid
@@ -60,6 +62,12 @@ def _on(platform: PlatformConfig, **sections: dict[str, object]) -> RunConfig:
     return with_changes(config, **sections) if sections else config
 
 
+def _specimen(platform: PlatformConfig, specimen: dict[str, object]) -> RunConfig:
+    """A specimen this far from the model, and nothing else (not the default's as built)."""
+    config = dataclasses.replace(load_run_config(), platform=platform)
+    return dataclasses.replace(config, specimen=SpecimenConfig(**specimen))  # type: ignore[arg-type]
+
+
 def cases(n_random: int, seed: int) -> list[Case]:
     base = load_run_config().platform
     out: list[Case] = []
@@ -87,7 +95,7 @@ def cases(n_random: int, seed: int) -> list[Case]:
             ("lift slope 2 pi", {"lift_slope": "two_pi"}),
         ):
             out.append(
-                (f"specimen {label}, {preset}", lambda r=rig, s=specimen: _on(r, specimen=s))
+                (f"specimen {label}, {preset}", lambda r=rig, s=specimen: _specimen(r, s))
             )
     rng = np.random.default_rng(seed)
     nominal = PlatformConfig.preset("servo_hydraulic")

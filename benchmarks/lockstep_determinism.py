@@ -113,7 +113,10 @@ def main() -> int:
                 runs = []
                 for i in range(args.runs):
                     run = one_run(
-                        mode, work_dir / f"{mode}_{i}", profile_dir / "profile.csv", args.duration
+                        mode,
+                        work_dir / f"{mode}_{i}",
+                        profile_dir / "latest" / "profile.csv",
+                        args.duration,
                     )
                     runs.append(run)
                     if run["final_state"] != "done" or run["exit_code"] != 0:
