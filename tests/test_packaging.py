@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import stat
 import subprocess
@@ -42,15 +43,21 @@ NODES = {
     "bag_player": "nodes.bag_player",
     "console": "nodes.console",
 }
-EXEC_DEPENDS = {
-    "rclpy",
-    "geometry_msgs",
-    "sensor_msgs",
-    "trajectory_msgs",
-    "diagnostic_msgs",
-    "std_srvs",
-    "rosgraph_msgs",
-}
+
+
+def _ros_packages_imported() -> set[str]:
+    """The ROS 2 packages the code imports (rclpy, the message and service packages): what
+    package.xml must declare as exec_depend, read from the sources, not copied."""
+    found = set()
+    for path in [*(REPO / "ros_nodes").rglob("*.py"), *(REPO / "msgs_py").rglob("*.py")]:
+        for line in path.read_text(encoding="utf-8").splitlines():
+            match = re.match(r"\s*(?:from|import) (rclpy|\w+_msgs|\w+_srvs)\b", line)
+            if match:
+                found.add(match.group(1))
+    return found
+
+
+EXEC_DEPENDS = _ros_packages_imported()
 SOURCES = ("pyproject.toml", "setup.py", "package.xml", "README.md", "sim_core", "msgs_py",
            "ros_nodes")  # fmt: skip
 PIP_TIMEOUT_S = 240.0
