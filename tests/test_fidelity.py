@@ -206,3 +206,24 @@ def test_a_run_whose_root_moment_never_moved_past_the_floor_is_not_judged() -> N
         wrench[3] = 1.0
         estimator.step(k * DT, (target, measured, wrench, None))
     assert 0.0 < estimator.root_moment < 0.05, estimator.values()
+
+
+def test_with_the_models_own_wing_the_estimate_is_the_true_error() -> None:
+    """README, "Why it can be trusted": with the specimen equal to its model the prediction's
+    load correction is zero, the hybrid aircraft flies the model's free flight exactly, and the
+    run's error is its tracking error seen through the wing: the estimate is the true error
+    (here a servo 25 % slower than the compensator is told: a 26 % error), to 1 % of it."""
+    from sim_core.config.specimen import SpecimenConfig
+    from sim_core.loop.assumed_platform import AssumedPlatform
+
+    nominal = PlatformConfig.preset("servo_hydraulic")
+    slow = nominal
+    for axis in ("heave", "pitch"):
+        servo = getattr(slow, f"{axis}_servo")
+        slower = dataclasses.replace(servo, natural_frequency_hz=0.75 * servo.natural_frequency_hz)
+        slow = dataclasses.replace(slow, **{f"{axis}_servo": slower})
+    config = dataclasses.replace(load_run_config(), platform=slow, specimen=SpecimenConfig())
+    told = AssumedPlatform.from_platform(nominal, "nominal")
+    true, fidelity = _run(with_changes(config, compensation={"assumed_platform": told}))
+    assert true > 0.1, true  # a large error: the normalisation matters
+    assert fidelity["estimated_error"]["moment_x_nm"] == pytest.approx(true, rel=0.01)
