@@ -201,3 +201,25 @@ def test_energy_growth_latches_just_beyond_a_lag_of_14_5_deg(lag_deg: float, gro
         assert monitor.energy_growth_at_s == pytest.approx(0.15 - DT, abs=1.5 * DT)
     else:
         assert monitor.energy_growth_at_s is None, monitor.energy_lag
+
+
+@pytest.mark.parametrize(("leads", "in_sync"), [((2, 7), True), ((7, 2), False)])
+def test_each_axis_is_compared_with_the_setpoint_of_its_own_lead(leads, in_sync) -> None:
+    """A platform whose heave answers 2 ticks after the setpoint and whose pitch 7 ticks after
+    (unequal delays): watched with leads (2, 7) it is in sync to the last bit (zero tracking
+    error); with the leads swapped each axis is compared with the wrong setpoint: a 5-tick lag of
+    a 2 Hz sine of 10 mm, an RMS error of 2 sin(pi f 5 T) A / sqrt(2) = 0.44 mm over a whole
+    cycle (windows of one cycle here; the last one, 0.5-1 s, after the start)."""
+    monitor = SyncWatchdog(DT, leads, window_s=0.5)
+    setpoint, measured = np.zeros((3, 2)), np.zeros((3, 2))
+    w = 2 * math.pi * F_HZ
+    history = []
+    for k in range(1000):
+        value = AMPLITUDE * math.sin(w * k * DT)
+        history.append(value)
+        setpoint[0] = value
+        measured[0, 0] = history[k - 2] if k >= 2 else 0.0
+        measured[0, 1] = history[k - 7] if k >= 7 else 0.0
+        monitor.step(k * DT, (setpoint, measured))
+    expected = 0.0 if in_sync else 2 * math.sin(math.pi * F_HZ * 5 * DT) * AMPLITUDE / math.sqrt(2)
+    assert monitor.rms_error == pytest.approx([expected, expected], rel=1e-3, abs=1e-12)
