@@ -225,16 +225,18 @@ def relayed(run: Launch) -> None:
         return
     if report_exit(run, "during the run"):
         return
+    def shown() -> bool:
+        """The console relays the supervisor's final state and, once the supervisor has given
+        it, the reason for it (an e-stop's reason names its caller a moment after the state)."""
+        if run.console is None or run.console.returncode is not None:
+            return True
+        values = client.node_values.get(NODE_NAME, {})
+        if values.get("state") != client.state:
+            return False
+        return client.reason_state != client.state or values.get("reason") == client.reason
+
     try:
-        client.spin_until(
-            lambda: (
-                run.console is None
-                or run.console.returncode is not None
-                or client.node_values.get(NODE_NAME, {}).get("state") == client.state
-            ),
-            RELAY_TIMEOUT_S,
-            "the console to show the end of the run",
-        )
+        client.spin_until(shown, RELAY_TIMEOUT_S, "the console to show the end of the run")
     except RunError:
         run.say(f"console: the final state not relayed within {RELAY_TIMEOUT_S:g} s")
 

@@ -220,6 +220,7 @@ class Console(Node):
         self.diagnostics.set_values(
             {
                 "state": state,  # relayed to the pages (the launcher waits for it)
+                "reason": self._board.reason,  # and the supervisor's reason with it
                 "port": str(self.port),
                 "dropped_frames": str(self.server.dropped_frames),
                 "refused_messages": str(self.server.refused_messages),
