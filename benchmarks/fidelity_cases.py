@@ -2,8 +2,8 @@
 
 Offline ``simulate hybrid`` (the default gust, 2 s) on the cases a lab meets: a delay the
 compensator is not told, unequal axes, rigs drawn at random around a preset with the compensator
-told the nominal rig (these with the embedded default's specimen, the wing as built), and a
-specimen 10-15 % unlike its model. For each: the true normalised peak error
+told the nominal rig (``sim_core.studies.rig_study.draw_rigs``; these with the embedded default's
+specimen, the wing as built), and a specimen 10-15 % unlike its model. For each: the true normalised peak error
 of the root moment against the specimen's free flight (which a rig cannot see), the run's own
 estimate (sim_core.run.fidelity, from what a rig measures), whether the run was flagged out of
 tolerance (5 %), and the final state. Prints a Markdown table (README, "Can I trust this run?").
@@ -25,36 +25,15 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np
 
 from sim_core.config.specimen import SpecimenConfig
+from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.loop.platform_config import PlatformConfig
 from sim_core.run_config import RunConfig, load_run_config, with_changes
+from sim_core.studies.rig_study import draw_rigs
 from sim_core.studies.simulation import simulate_hybrid
 
 Case = tuple[str, Callable[[], RunConfig]]
-
-
-def _servos(platform: PlatformConfig, **axes: dict[str, float]) -> PlatformConfig:
-    for axis, values in axes.items():
-        servo = getattr(platform, f"{axis}_servo")
-        platform = dataclasses.replace(
-            platform, **{f"{axis}_servo": dataclasses.replace(servo, **values)}
-        )
-    return platform
-
-
-def _told(platform: PlatformConfig, source: str, **delays: float) -> dict[str, object]:
-    """An assumed platform: ``platform``'s servos, the delays given (default: its own)."""
-    told: dict[str, object] = {"source": source}
-    for axis in ("heave", "pitch"):
-        servo = getattr(platform, f"{axis}_servo")
-        told[axis] = {
-            "delay_s": delays.get(axis, servo.delay_s),
-            "natural_frequency_hz": servo.natural_frequency_hz,
-            "damping_ratio": servo.damping_ratio,
-        }
-    return told
 
 
 def _on(platform: PlatformConfig, **sections: dict[str, object]) -> RunConfig:
@@ -72,16 +51,16 @@ def cases(n_random: int, seed: int) -> list[Case]:
     base = load_run_config().platform
     out: list[Case] = []
     for ms in (3, 5, 8, 11):
-        rig = _servos(base, heave={"delay_s": ms / 1e3}, pitch={"delay_s": ms / 1e3})
-        told = _told(rig, "told 1 ms", heave=0.001, pitch=0.001)
+        rig = base.with_servos(heave={"delay_s": ms / 1e3}, pitch={"delay_s": ms / 1e3})
+        # the compensator told the rig exactly (its own servo model) but for a 1 ms delay
+        told = AssumedPlatform.from_platform(rig, "told 1 ms").scaled(delay=1.0 / ms)
         out.append(
             (
                 f"unknown delay: rig {ms} ms, told 1 ms",
                 lambda r=rig, t=told: _on(r, compensation={"assumed_platform": t}),
             )
         )
-    unequal = _servos(
-        PlatformConfig.preset("servo_hydraulic"),
+    unequal = PlatformConfig.preset("servo_hydraulic").with_servos(
         heave={"delay_s": 0.006, "natural_frequency_hz": 25.0},
         pitch={"delay_s": 0.015, "natural_frequency_hz": 10.0},
     )
@@ -94,37 +73,22 @@ def cases(n_random: int, seed: int) -> list[Case]:
             ("10 % heavier", {"mass_factor": 1.10}),
             ("lift slope 2 pi", {"lift_slope": "two_pi"}),
         ):
-            out.append(
-                (f"specimen {label}, {preset}", lambda r=rig, s=specimen: _specimen(r, s))
-            )
-    rng = np.random.default_rng(seed)
-    nominal = PlatformConfig.preset("servo_hydraulic")
-    for i in range(n_random):
-        drawn = {}
-        for axis in ("heave", "pitch"):
-            servo = getattr(nominal, f"{axis}_servo")
-            f = rng.uniform(0.7, 1.3, 3)
-            drawn[axis] = {
-                "delay_s": round(servo.delay_s * f[0] * 1e3) / 1e3,  # whole loop periods
-                "natural_frequency_hz": servo.natural_frequency_hz * f[1],
-                "damping_ratio": servo.damping_ratio * f[2],
-            }
-        rig = _servos(nominal, **drawn)
-        told = _told(nominal, "nominal servo_hydraulic")
+            out.append((f"specimen {label}, {preset}", lambda r=rig, s=specimen: _specimen(r, s)))
+    told = AssumedPlatform.from_platform(PlatformConfig.preset("servo_hydraulic"), "nominal")
+    for i, rig in enumerate(draw_rigs(n_random, seed=seed)):
+        h, p = rig.servos()
         label = (
-            f"random rig {i}: heave {1e3 * drawn['heave']['delay_s']:.0f} ms/"
-            f"{drawn['heave']['natural_frequency_hz']:.1f} Hz, pitch "
-            f"{1e3 * drawn['pitch']['delay_s']:.0f} ms/"
-            f"{drawn['pitch']['natural_frequency_hz']:.1f} Hz"
+            f"random rig {i}: heave {1e3 * h.delay_s:.0f} ms/{h.natural_frequency_hz:.1f} Hz, "
+            f"pitch {1e3 * p.delay_s:.0f} ms/{p.natural_frequency_hz:.1f} Hz"
         )
-        out.append((label, lambda r=rig, t=told: _on(r, compensation={"assumed_platform": t})))
+        out.append((label, lambda r=rig: _on(r, compensation={"assumed_platform": told})))
     return out
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--random", type=int, default=20, help="random rigs (default 20)")
-    parser.add_argument("--seed", type=int, default=7, help="seed of the random rigs")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random rigs")
     args = parser.parse_args()
     print("| case | true error | estimate | flagged (> 5 %) | final state |")
     print("|---|---|---|---|---|")

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from sim_core.hybrid.builder import LoopBuilder
+from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.loop.platform_config import PlatformConfig
 from sim_core.model.assembly import build_parts, platform_wing
 from sim_core.model.statespace import discretize
@@ -28,28 +29,6 @@ from sim_core.studies.simulation import simulate_hybrid
 DT = 1e-3
 
 
-def _servos(platform: PlatformConfig, **axes: dict[str, float]) -> PlatformConfig:
-    for axis, values in axes.items():
-        servo = getattr(platform, f"{axis}_servo")
-        platform = dataclasses.replace(
-            platform, **{f"{axis}_servo": dataclasses.replace(servo, **values)}
-        )
-    return platform
-
-
-def _told(platform: PlatformConfig, delay_s: float) -> dict[str, object]:
-    """An assumed platform equal to ``platform`` but for its delay (``delay_s`` on both axes)."""
-    told: dict[str, object] = {"source": "told"}
-    for axis in ("heave", "pitch"):
-        servo = getattr(platform, f"{axis}_servo")
-        told[axis] = {
-            "delay_s": delay_s,
-            "natural_frequency_hz": servo.natural_frequency_hz,
-            "damping_ratio": servo.damping_ratio,
-        }
-    return told
-
-
 def _run(config: RunConfig, specimen: RunConfig | None = None) -> tuple[float, dict]:
     """The true root-moment error and the run's fidelity section."""
     tunnel = build_parts(specimen) if specimen is not None else None
@@ -59,10 +38,13 @@ def _run(config: RunConfig, specimen: RunConfig | None = None) -> tuple[float, d
 
 
 def _unknown_delay(delay_s: float) -> RunConfig:
+    """The default rig with ``delay_s`` on both axes, the compensator told it exactly but for a
+    delay of 1 ms (its own model of the servo)."""
     base = load_run_config()
-    platform = _servos(base.platform, heave={"delay_s": delay_s}, pitch={"delay_s": delay_s})
-    config = dataclasses.replace(base, platform=platform)
-    return with_changes(config, compensation={"assumed_platform": _told(platform, 0.001)})
+    rig = base.platform.with_servos(heave={"delay_s": delay_s}, pitch={"delay_s": delay_s})
+    told = AssumedPlatform.from_platform(rig, "told 1 ms").scaled(delay=0.001 / delay_s)
+    config = dataclasses.replace(base, platform=rig)
+    return with_changes(config, compensation={"assumed_platform": told})
 
 
 def _wing(bending: float = 1.0, mass: float = 1.0, lift_slope: str | None = None):
@@ -118,8 +100,7 @@ def test_unequal_axes_each_on_their_own_delay() -> None:
     its own delay, the result within the issue's 3 % (root moment) and 4 % (heave, pitch) of the
     free flight. One horizon for both axes (the larger) moved heave 9 ms early: 37 %."""
     base = load_run_config()
-    platform = _servos(
-        PlatformConfig.preset("servo_hydraulic"),
+    platform = PlatformConfig.preset("servo_hydraulic").with_servos(
         heave={"delay_s": 0.006, "natural_frequency_hz": 25.0},
         pitch={"delay_s": 0.015, "natural_frequency_hz": 10.0},
     )
@@ -214,14 +195,14 @@ def test_with_the_models_own_wing_the_estimate_is_the_true_error() -> None:
     run's error is its tracking error seen through the wing: the estimate is the true error
     (here a servo 25 % slower than the compensator is told: a 26 % error), to 1 % of it."""
     from sim_core.config.specimen import SpecimenConfig
-    from sim_core.loop.assumed_platform import AssumedPlatform
 
     nominal = PlatformConfig.preset("servo_hydraulic")
-    slow = nominal
-    for axis in ("heave", "pitch"):
-        servo = getattr(slow, f"{axis}_servo")
-        slower = dataclasses.replace(servo, natural_frequency_hz=0.75 * servo.natural_frequency_hz)
-        slow = dataclasses.replace(slow, **{f"{axis}_servo": slower})
+    slow = nominal.with_servos(
+        **{
+            axis: {"natural_frequency_hz": 0.75 * servo.natural_frequency_hz}
+            for axis, servo in zip(("heave", "pitch"), nominal.servos(), strict=True)
+        }
+    )
     config = dataclasses.replace(load_run_config(), platform=slow, specimen=SpecimenConfig())
     told = AssumedPlatform.from_platform(nominal, "nominal")
     true, fidelity = _run(with_changes(config, compensation={"assumed_platform": told}))

@@ -66,23 +66,16 @@ def _fidelity_as_offline(summary: dict, config_path: Path | None = None) -> None
 
 
 def _unknown_delay_config(tmp_path: Path) -> Path:
-    """The default run on a rig of 11 ms per axis whose compensator is told 1 ms (the same
-    servos): issue 18's worst unknown delay, whole loop periods only."""
+    """The default run on a rig of 5 ms per axis whose compensator is told the rig exactly but
+    for a delay of 1 ms: 4 ms it does not know (whole loop periods)."""
     import dataclasses
 
+    from sim_core.loop.assumed_platform import AssumedPlatform
     from sim_core.run_config import load_run_config, run_config_text, with_changes
 
     config = load_run_config()
-    rig = config.platform
-    told: dict[str, object] = {"source": "told 1 ms, the rig has 11 ms"}
-    for axis in ("heave", "pitch"):
-        servo = dataclasses.replace(getattr(rig, f"{axis}_servo"), delay_s=0.011)
-        rig = dataclasses.replace(rig, **{f"{axis}_servo": servo})
-        told[axis] = {
-            "delay_s": 0.001,
-            "natural_frequency_hz": servo.natural_frequency_hz,
-            "damping_ratio": servo.damping_ratio,
-        }
+    rig = config.platform.with_servos(heave={"delay_s": 0.005}, pitch={"delay_s": 0.005})
+    told = AssumedPlatform.from_platform(rig, "told 1 ms, the rig has 5 ms").scaled(delay=0.2)
     config = with_changes(
         dataclasses.replace(config, platform=rig),
         compensation={"assumed_platform": told},
@@ -94,8 +87,9 @@ def _unknown_delay_config(tmp_path: Path) -> Path:
 
 
 def test_a_run_done_but_out_of_tolerance_says_so_and_exits_7(tmp_path: Path) -> None:
-    """issue 18: a rig 10 ms later than its compensator believes ends done with a 12-16 % error;
-    the run flags it in its first lines and exits with its own code, 7 (README exit codes)."""
+    """issue 18: a rig 4 ms later than its compensator believes ends done with an error the run
+    cannot see directly; it flags it in its first lines and exits with its own code, 7 (README
+    exit codes)."""
     config = _unknown_delay_config(tmp_path)
     out = tmp_path / "runs"
     command = ["run", "feedback", "--clock", "lockstep", "--config", str(config)]

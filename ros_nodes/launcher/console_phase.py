@@ -225,6 +225,7 @@ def relayed(run: Launch) -> None:
         return
     if report_exit(run, "during the run"):
         return
+
     def shown() -> bool:
         """The console relays the supervisor's final state and, once the supervisor has given
         it, the reason for it (an e-stop's reason names its caller a moment after the state)."""

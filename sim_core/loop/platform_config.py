@@ -264,6 +264,15 @@ class PlatformConfig(Validated):
         """Servo configs in :data:`AXES` order."""
         return (self.heave_servo, self.pitch_servo)
 
+    def with_servos(self, **axes: Mapping[str, Any]) -> PlatformConfig:
+        """A copy with some fields of some axes' servos changed (validated again), e.g.
+        ``with_servos(heave={"delay_s": 0.006}, pitch={"natural_frequency_hz": 10.0})``."""
+        changes = {}
+        for axis, fields in axes.items():
+            servo = getattr(self, f"{axis}_servo")
+            changes[f"{axis}_servo"] = dataclasses.replace(servo, **fields)
+        return dataclasses.replace(self, **changes)
+
     def limits(self) -> tuple[AxisLimits, AxisLimits]:
         """Envelopes in :data:`AXES` order."""
         return (self.heave_limits, self.pitch_limits)
