@@ -4,9 +4,9 @@ Offline ``simulate hybrid`` (the default gust, 2 s) on the cases a lab meets: a 
 compensator is not told, unequal axes, rigs drawn at random around a preset with the compensator
 told the nominal rig (``sim_core.studies.rig_study.draw_rigs``; these with the embedded default's
 specimen, the wing as built), and a specimen 10-15 % unlike its model. For each: the true
-normalised peak error of the root moment against the specimen's free flight (which a rig cannot see), the run's own
-estimate (sim_core.run.fidelity, from what a rig measures), whether the run was flagged out of
-tolerance (5 %), and the final state. Prints a Markdown table (README, "Can I trust this run?").
+normalised peak error of the root moment against the specimen's free flight (which a rig cannot
+see), the run's own estimate (sim_core.run.fidelity, from what a rig measures), whether the run
+was flagged out of tolerance (5 %), and the final state. Prints a Markdown table (README, "Can I trust this run?").
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/fidelity_cases.py [--random N] [--seed S]
 """
