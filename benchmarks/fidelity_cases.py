@@ -6,7 +6,8 @@ told the nominal rig (``sim_core.studies.rig_study.draw_rigs``; these with the e
 specimen, the wing as built), and a specimen 10-15 % unlike its model. For each: the true
 normalised peak error of the root moment against the specimen's free flight (which a rig cannot
 see), the run's own estimate (sim_core.run.fidelity, from what a rig measures), whether the run
-was flagged out of tolerance (5 %), and the final state. Prints a Markdown table (README, "Can I trust this run?").
+was flagged out of tolerance (5 %), and the final state. Prints a Markdown table (README, "Can I
+trust this run?").
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/fidelity_cases.py [--random N] [--seed S]
 """
