@@ -55,7 +55,6 @@ class ModelStage:
         self._injected = motion()
         self.fault = ""
         """The first fault latched (empty: none), in words."""
-        self.fault_at_s: float | None = None
         self.latched_now = False
         """Whether the last step latched :attr:`fault`."""
         self.counts = {status.name: 0 for status in KernelStatus}
@@ -67,14 +66,9 @@ class ModelStage:
         self.divergence.reset()
         if self.fidelity is not None:
             self.fidelity.reset()
-        self.fault, self.fault_at_s, self.latched_now = "", None, False
+        self.fault, self.latched_now = "", False
         self.counts = dict.fromkeys(self.counts, 0)
         self.steps = 0
-
-    @property
-    def state(self) -> FloatArray:
-        """The model's state (the aircraft model's, with the prediction)."""
-        return self.kernel.state
 
     def command(self, verdict: str) -> None:
         """The supervisor's command: the watchdog and the fidelity estimator watch only while
@@ -112,29 +106,27 @@ class ModelStage:
         if status == KernelStatus.DIVERGED:
             trip = self.divergence.check(self.kernel.state, s_to_ns(t_s), diverged=True)
             detail = trip.message if trip else "model diverged"
-            self._latch(t_s, f"{detail}; repeating the last target")
+            self._latch(f"{detail}; repeating the last target")
         elif status == KernelStatus.NONFINITE_INPUT:
             self._latch(
-                t_s,
                 f"non-finite input (balance wrench or measured acceleration) at t = {t_s:.4f} s;"
                 " repeating the last target",
             )
         elif sync != SyncStatus.OK:
             at_s = self.watchdog.fault_at_s
             self._latch(
-                t_s,
                 f"platform out of sync with the model from t = {at_s:.3f} s "
                 f"({self.watchdog.reason()}): the loop is unstable",
             )
         elif unfaithful:
             trip = self.fidelity.trip if self.fidelity is not None else None
-            self._latch(t_s, trip.detail if trip else "estimated error beyond the fault bound")
+            self._latch(trip.detail if trip else "estimated error beyond the fault bound")
         return target, status
 
-    def _latch(self, t_s: float, message: str) -> None:
+    def _latch(self, message: str) -> None:
         if self.fault:
             return
-        self.fault, self.fault_at_s, self.latched_now = message, t_s, True
+        self.fault, self.latched_now = message, True
 
     def values(self) -> dict[str, object]:
         """The watchdog's figures (tracking indicator, RMS error, energy lag per axis) and the

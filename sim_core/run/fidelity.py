@@ -147,12 +147,11 @@ class FidelityEstimator:
         self.peak_moment_error_nm = 0.0
         self.peak_motion = np.zeros(2)
         self.peak_motion_error = np.zeros(2)
-        self.correction_peak = np.zeros(2)
         # frequency evaluation index sums per axis: <w w>, <w w'>, <w' w'>, <m w>, <m w'>
         self._sums = np.zeros((5, 2))
         self._previous_wanted = np.zeros(2)
         self.fault_at_s: float | None = None
-        self.error_motion = np.zeros(6)
+        self._error = np.zeros(6)
         self.paused = False
 
     def pause(self) -> None:
@@ -178,7 +177,7 @@ class FidelityEstimator:
         if self.paused or not (np.isfinite(measured).all() and np.isfinite(wrench).all()):
             return self.root_moment, self.fault_at_s is not None
         # the motion error: the correction's (c) minus the tracking error (e)
-        error = self.error_motion  # -e, rows pos/vel/acc x axes, flattened
+        error = self._error  # -e, rows pos/vel/acc x axes, flattened
         np.subtract(measured.reshape(-1), wanted.reshape(-1), out=error)
         if self._aircraft is not None and correction is not None:
             history = self._corrections
@@ -188,7 +187,6 @@ class FidelityEstimator:
             history[k % n] = correction
             self._aircraft.step(self._air_in)
             error += self._aircraft.output[self._air_rows]
-            np.maximum(self.correction_peak, np.abs(correction), out=self.correction_peak)
         self._wing_in[self._kin] = error
         self._wing.step(self._wing_in)
         d_mx = float(self._wing.output[self._mx])
