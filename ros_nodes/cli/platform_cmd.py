@@ -91,14 +91,22 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     identify_parser.set_defaults(handler=run)
 
 
-def _config(args: argparse.Namespace) -> RunConfig:
+def identify_config(args: argparse.Namespace) -> RunConfig:
+    """The run config of ``--config``, with the platform of ``--preset`` if given (``platform
+    identify`` and ``specimen identify`` alike)."""
     config = load_any_config(args.config)
     if args.preset:
         config = dataclasses.replace(config, platform=PlatformConfig.preset(args.preset))
     return config
 
 
-def _excitation(args: argparse.Namespace, config: RunConfig) -> Excitation:
+def excitation_from(
+    args: argparse.Namespace, config: RunConfig, n_settle_periods: int | None = None
+) -> Excitation:
+    """The multisine of ``--f-min``, ``--f-max``, ``--lines``, ``--periods`` and ``--envelope``
+    within the config's envelope (``n_settle_periods``: the periods before the record, default
+    the excitation's own)."""
+    settle = {} if n_settle_periods is None else {"n_settle_periods": n_settle_periods}
     try:
         excitation_config = ExcitationConfig(
             f_min_hz=args.f_min,
@@ -106,6 +114,7 @@ def _excitation(args: argparse.Namespace, config: RunConfig) -> Excitation:
             n_lines=args.lines,
             n_periods=args.periods,
             envelope_fraction=args.envelope,
+            **settle,
         )
     except ConfigError as exc:
         raise ConfigError(f"excitation: {exc}") from None
@@ -199,8 +208,8 @@ def _write_response_csv(path: Path, fits: tuple[AxisFit, AxisFit]) -> Path:
 def run(args: argparse.Namespace) -> int:
     if args.bag is not None:
         return _run_from_bag(args)
-    config = _config(args)
-    excitation = _excitation(args, config)
+    config = identify_config(args)
+    excitation = excitation_from(args, config)
     out = output_dir(args.out)
     where = f"ROS ({args.clock})" if args.ros else "offline"
     if args.ros:
@@ -268,7 +277,7 @@ def _run_from_bag(args: argparse.Namespace) -> int:
     if arrays.config_text:
         config, _ = recorded_config(arrays)
     else:
-        config = _config(args)
+        config = identify_config(args)
     record = platform_record(arrays)
     out = output_dir(args.out)
     duration_s = record.command.shape[0] * record.period_s

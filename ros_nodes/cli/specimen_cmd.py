@@ -5,7 +5,6 @@ config (docs/specimen_identify.md)."""
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -13,14 +12,14 @@ from typing import Any
 import numpy as np
 
 from ros_nodes.cli.beam_fit_cmd import write_beam_yaml
-from ros_nodes.cli.common import load_any_config, output_dir, write_json
+from ros_nodes.cli.common import output_dir, write_json
+from ros_nodes.cli.platform_cmd import excitation_from, identify_config
 from sim_core.config.schema import to_mapping
-from sim_core.errors import ConfigError
 from sim_core.hybrid.specimen import specimen_config, specimen_parts
-from sim_core.loop.platform_config import PRESETS, PlatformConfig
+from sim_core.loop.platform_config import PRESETS
 from sim_core.model.assembly import build_parts
 from sim_core.run_config import RunConfig, run_config_text
-from sim_core.studies.multisine import Excitation, ExcitationConfig, design_excitation
+from sim_core.studies.multisine import Excitation, ExcitationConfig
 from sim_core.studies.specimen_identify import (
     Limits,
     SpecimenFit,
@@ -106,27 +105,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     identify_parser.set_defaults(handler=run)
 
 
-def _config(args: argparse.Namespace) -> RunConfig:
-    config = load_any_config(args.config)
-    if args.preset:
-        config = dataclasses.replace(config, platform=PlatformConfig.preset(args.preset))
-    return config
-
-
 def _excitation(args: argparse.Namespace, config: RunConfig) -> Excitation:
     settle = args.settle if args.settle is not None else settle_periods(config, args.f_min)
-    try:
-        excitation_config = ExcitationConfig(
-            f_min_hz=args.f_min,
-            f_max_hz=args.f_max,
-            n_lines=args.lines,
-            n_periods=args.periods,
-            n_settle_periods=settle,
-            envelope_fraction=args.envelope,
-        )
-    except ConfigError as exc:
-        raise ConfigError(f"excitation: {exc}") from None
-    return design_excitation(excitation_config, config.platform.limits(), config.loop.period_s)
+    return excitation_from(args, config, n_settle_periods=settle)
 
 
 def _step_summary(step: StepFit) -> dict[str, Any]:
@@ -243,7 +224,7 @@ def _write_corrected(
 
 
 def run(args: argparse.Namespace) -> int:
-    config = _config(args)
+    config = identify_config(args)
     excitation = _excitation(args, config)
     out = output_dir(args.out)
     limits = Limits(max_chi2=args.max_chi2, max_uncertainty=args.max_uncertainty)
