@@ -93,6 +93,20 @@ def record_offline(platform: Platform, excitation: Excitation) -> Record:
     return Record(excitation.command.copy(), measured, stamps, excitation.period_s, saturated)
 
 
+def check_grid(stamps_ns: NDArray[np.int64], period_s: float, what: str, why: str) -> None:
+    """Refuse stamps that leave the loop grid (a step more than half a period off): ``what``
+    names them, ``why`` (may be empty) says what a missed or repeated tick means there."""
+    steps = np.diff(stamps_ns)
+    period_ns = round(period_s * 1e9)
+    off = np.abs(steps - period_ns) > 0.5 * period_ns
+    if off.any():
+        k = int(np.argmax(off))
+        raise RecordError(
+            f"{what} off the loop grid: {steps[k] * 1e-6:.3f} ms between ticks {k} and {k + 1}, "
+            f"expected {period_ns * 1e-6:.3f} ms (missed or repeated ticks{why})"
+        )
+
+
 def check_record(
     record: Record, excitation: Excitation, limits: tuple[AxisLimits, AxisLimits]
 ) -> None:
@@ -114,15 +128,7 @@ def check_record(
     bad = ~np.isfinite(record.measured[:need]).all(axis=(1, 2))
     if bad.any():
         raise RecordError(f"non-finite measured value at tick {int(np.argmax(bad))}")
-    steps = np.diff(record.stamps_ns[:need])
-    period_ns = round(record.period_s * 1e9)
-    off = np.abs(steps - period_ns) > 0.5 * period_ns
-    if off.any():
-        k = int(np.argmax(off))
-        raise RecordError(
-            f"measured stamps off the loop grid: {steps[k] * 1e-6:.3f} ms between ticks {k} and "
-            f"{k + 1}, expected {period_ns * 1e-6:.3f} ms (missed or repeated ticks)"
-        )
+    check_grid(record.stamps_ns[:need], record.period_s, "measured stamps", "")
     if record.saturated_ticks:
         raise RecordError(
             f"the platform saturated in {record.saturated_ticks} ticks: lower the excitation "

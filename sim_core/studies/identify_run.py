@@ -49,7 +49,7 @@ from sim_core.errors import RecordError
 from sim_core.loop.assumed_platform import AssumedAxis, AssumedPlatform
 from sim_core.loop.platform_config import AxisLimits
 from sim_core.loop.tick import AXES
-from sim_core.studies.identify import NO_SERVO_FACTOR, AxisFit, Record
+from sim_core.studies.identify import NO_SERVO_FACTOR, AxisFit, Record, check_grid
 
 FloatArray = NDArray[np.float64]
 
@@ -108,16 +108,12 @@ def check_run_record(record: Record, limits: tuple[AxisLimits, AxisLimits]) -> N
         bad = ~np.isfinite(values).all(axis=(1, 2))
         if bad.any():
             raise RecordError(f"non-finite {label} value at tick {int(np.argmax(bad))}")
-    steps = np.diff(record.stamps_ns)
-    period_ns = round(record.period_s * 1e9)
-    off = np.abs(steps - period_ns) > 0.5 * period_ns
-    if off.any():
-        k = int(np.argmax(off))
-        raise RecordError(
-            f"stamps off the loop grid: {steps[k] * 1e-6:.3f} ms between ticks {k} and {k + 1}, "
-            f"expected {period_ns * 1e-6:.3f} ms (missed or repeated ticks: a step without both "
-            "a setpoint and a measured state)"
-        )
+    check_grid(
+        record.stamps_ns,
+        record.period_s,
+        "stamps",
+        ": a step without both a setpoint and a measured state",
+    )
     if record.saturated_ticks:
         raise RecordError(f"the platform saturated in {record.saturated_ticks} ticks")
     for axis, lim in enumerate(limits):
