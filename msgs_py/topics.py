@@ -87,7 +87,10 @@ RECORDED_TYPES: Final = (
 )
 """Every message type the recorder may write (each has an MCAP schema in :mod:`msgs_py.schemas`)."""
 
-# Topics.
+# Topics: the canonical names, as a run at the root namespace has them and as the bag records
+# them. A node creates each one by its relative name (:func:`relative`), so ``-r __ns:=/rig_a``
+# (the launcher's ``--namespace``) moves a whole rig, topics, services and lifecycle clients, under
+# ``/rig_a`` and two rigs share a ROS domain without seeing each other.
 BALANCE_WRENCH: Final = "/balance/wrench"
 MODEL_TARGET: Final = "/model/target"
 PLATFORM_SETPOINT: Final = "/platform/setpoint"
@@ -199,3 +202,13 @@ def topic_spec(name: str) -> TopicSpec:
         return TOPICS[name]
     except KeyError:
         raise KeyError(f"unknown topic {name!r}; known topics: {', '.join(TOPICS)}") from None
+
+
+def relative(name: str) -> str:
+    """The name a node creates for the project topic or service ``name``: relative, so ROS
+    resolves it under the node's namespace (``/balance/wrench`` at the root, ``/rig_a/balance/
+    wrench`` under ``__ns:=/rig_a``). ``/rosout`` stays absolute: rcl's logger publishes there
+    whatever the namespace."""
+    if not name.startswith("/"):
+        raise ValueError(f"{name!r}: expected a project topic or service (absolute, canonical)")
+    return name if name == ROSOUT else name[1:]

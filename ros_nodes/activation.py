@@ -21,7 +21,7 @@ class ManagedNodes:
 
     def __init__(self, node: Node, required: Sequence[str]) -> None:
         self._clients = {
-            name: node.create_client(ChangeState, f"/{name}/change_state")
+            name: node.create_client(ChangeState, f"{name}/change_state")
             for name in names.LIFECYCLE_NODES
             if name in required
         }

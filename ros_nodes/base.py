@@ -9,11 +9,13 @@ their outputs with the stamp of the input they answer, so a step's messages all 
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import faulthandler
 import gc
 import inspect
 import os
+import signal
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -39,6 +41,9 @@ from sim_core.run_config import RunConfig, load_run_config
 
 DIAGNOSTICS_PERIOD_S = 0.5
 EXECUTOR_ENV = "HYBRID_TUNNEL_EXECUTOR"
+CLOCK_REMAP = "/clock:=clock"
+"""The remap every node adds after its own arguments (:func:`main`): sim time from its rig's
+clock."""
 """Environment variable choosing the executor of :func:`main`: ``lean`` (default,
 :class:`LeanExecutor`) or ``rclpy`` (rclpy's own ``SingleThreadedExecutor``, for comparison)."""
 
@@ -133,7 +138,9 @@ class Diagnostics:
         self._node = node
         self._name = name
         self._publisher = node.create_publisher(
-            convert.DiagnosticArray, topics.DIAGNOSTICS, qos.to_rclpy(qos.DIAGNOSTICS)
+            convert.DiagnosticArray,
+            topics.relative(topics.DIAGNOSTICS),
+            qos.to_rclpy(qos.DIAGNOSTICS),
         )
         self._clock = steady_clock()
         self._timer = node.create_timer(period_s, self.publish, clock=self._clock)
@@ -192,12 +199,19 @@ def release_endpoints(node: Node, endpoints: Sequence[Any]) -> None:
             node.destroy_publisher(endpoint)
 
 
+def nodes_in_namespace(node: Node) -> set[str]:
+    """The names of the nodes in ``node``'s namespace (a rig under ``/rig_a`` does not count
+    ``/rig_b``'s supervisor as its own)."""
+    own = node.get_namespace()
+    return {name for name, namespace in node.get_node_names_and_namespaces() if namespace == own}
+
+
 def readers_matched(node: Node, publishers: Mapping[str, Any]) -> bool:
     """Every reader of each topic -> publisher in ``publishers`` that ``node`` knows of is matched
     to that publisher. A reader can see a writer before the writer sees it; a sample sent in
     between is lost, so a first sample that must arrive waits for this."""
     return all(
-        publisher.get_subscription_count() >= node.count_subscribers(topic)
+        publisher.get_subscription_count() >= node.count_subscribers(topics.relative(topic))
         for topic, publisher in publishers.items()
     )
 
@@ -290,6 +304,25 @@ def configure_at_start(node: LifecycleNode) -> None:
         raise ConfigureError("configure failed (see the log)")
 
 
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_launcher() -> bool:
+    """A node the launcher started (:data:`ros_nodes.names.LAUNCHER_PID_ENV`, and still its
+    child) gets SIGTERM when the launcher ends, however it ends (``prctl(PR_SET_PDEATHSIG)``):
+    a launcher killed with SIGKILL leaves no node running, ticking a loop nobody watches (the
+    recorder still finalises its bag on the SIGTERM). True if set."""
+    launcher = os.environ.get(names.LAUNCHER_PID_ENV, "")
+    if (
+        not launcher.isdigit()
+        or os.getppid() != int(launcher)
+        or not sys.platform.startswith("linux")
+    ):
+        return False
+    libc = ctypes.CDLL(None, use_errno=True)
+    return libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) == 0
+
+
 def _default_name(factory: Callable[[], Node]) -> str:
     """The node name ``factory`` gives by default (its ``node_name`` keyword), for errors raised
     before the node exists."""
@@ -366,7 +399,11 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     # node that has not exited in time, before SIGKILL, so a hang leaves its place behind.
     faulthandler.register(names.STACK_DUMP_SIGNAL, all_threads=True)
     faulthandler.enable(all_threads=True)  # a crash (SIGSEGV at exit, seen rarely) leaves its stack
-    rclpy.init(args=list(args) if args is not None else sys.argv)
+    die_with_launcher()
+    # rclpy's TimeSource reads the absolute /clock: the rig's own clock (``clock`` resolved in the
+    # node's namespace, what the lockstep clock publishes) instead; a user's remap comes first
+    argv = [*(list(args) if args is not None else sys.argv), "--ros-args", "-r", CLOCK_REMAP]
+    rclpy.init(args=argv)
     process = _Process()
     exit_code = 0
     try:
@@ -405,7 +442,10 @@ class RunStateWatch:
         self.state = ""
         self._on_state = on_state
         node.create_subscription(
-            String, topics.SUPERVISOR_STATE, self._on_message, qos.to_rclpy(qos.LATCHED)
+            String,
+            topics.relative(topics.SUPERVISOR_STATE),
+            self._on_message,
+            qos.to_rclpy(qos.LATCHED),
         )
 
     def _on_message(self, msg: String) -> None:

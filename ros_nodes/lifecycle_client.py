@@ -25,8 +25,8 @@ class LifecycleClient:
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
 
-        service = f"/{self._target}/change_state"
-        client = self._node.create_client(ChangeState, service)
+        client = self._node.create_client(ChangeState, f"{self._target}/change_state")
+        service = client.service_name
         try:
             if not self._spin_until(client.service_is_ready, min(timeout_s, 5.0)):
                 return False
@@ -49,7 +49,7 @@ class LifecycleClient:
         """The node's lifecycle state label, "" when it does not answer."""
         from lifecycle_msgs.srv import GetState
 
-        client = self._node.create_client(GetState, f"/{self._target}/get_state")
+        client = self._node.create_client(GetState, f"{self._target}/get_state")
         try:
             if not self._spin_until(client.service_is_ready, min(timeout_s, 5.0)):
                 return ""

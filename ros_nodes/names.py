@@ -7,12 +7,18 @@ Topics, services and their QoS (the supervisor's command topic and its ``arm`` s
 
 from __future__ import annotations
 
+import re
 import signal
 from typing import Final
 
+from sim_core.errors import ConfigError
 from sim_core.run.modes import ClockMode, RunMode
 from sim_core.run.states import ENDED as ENDED_STATES
 from sim_core.run.states import RunState
+
+LAUNCHER_PID_ENV: Final = "HYBRID_TUNNEL_LAUNCHER_PID"
+"""Set by the launcher in its nodes' environment: its pid (the nodes end with it:
+:func:`ros_nodes.base.die_with_launcher`)."""
 
 # --- node names (one process each) ---------------------------------------------------------
 LOAD_SOURCE: Final = "load_source"
@@ -68,3 +74,28 @@ FAULT: Final = RunState.FAULT.value
 STATES: Final = tuple(state.value for state in RunState)
 ENDED: Final = tuple(state.value for state in ENDED_STATES)
 """The states a run ends in."""
+
+
+NAME_TOKEN: Final = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+"""One token of a ROS name (a namespace is tokens joined by ``/``)."""
+
+
+def check_namespace(namespace: str) -> str:
+    """``namespace`` as ROS writes it (``rig_a`` -> ``/rig_a``; "" or ``/``: the root, "");
+    ``ConfigError`` saying what a ROS namespace may hold otherwise."""
+    if namespace in ("", "/"):
+        return ""
+    full = namespace if namespace.startswith("/") else "/" + namespace
+    tokens = full[1:].split("/")
+    if not all(NAME_TOKEN.fullmatch(token) for token in tokens):
+        raise ConfigError(
+            f"--namespace {namespace!r}: expected a ROS namespace, tokens of letters, digits and "
+            "underscores, each not starting with a digit, separated by '/' (e.g. /rig_a)"
+        )
+    return full
+
+
+def qualified(node: str, namespace: str) -> str:
+    """``node``'s fully qualified name under ``namespace`` (its section's key in a
+    ``--params-file``; the bare name at the root, as before namespaces)."""
+    return f"{namespace}/{node}" if namespace else node

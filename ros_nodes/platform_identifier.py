@@ -73,14 +73,18 @@ class PlatformIdentifier:
         self._executor.add_node(self.node)
         control = qos.to_rclpy(qos.control_qos(clock_mode))
         self._setpoint_pub = self.node.create_publisher(
-            JointTrajectory, topics.PLATFORM_SETPOINT, control
+            JointTrajectory, topics.relative(topics.PLATFORM_SETPOINT), control
         )
         self._clock_pub = self.node.create_publisher(
-            Clock, topics.CLOCK_TOPIC, qos.to_rclpy(qos.CLOCK)
+            Clock, topics.relative(topics.CLOCK_TOPIC), qos.to_rclpy(qos.CLOCK)
         )
         self._clock_msg = Clock()
         self.node.create_subscription(
-            JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True
+            JointTrajectory,
+            topics.relative(topics.PLATFORM_MEASURED),
+            self._on_measured,
+            control,
+            raw=True,
         )
 
     # --- the run -----------------------------------------------------------------------------
@@ -110,8 +114,8 @@ class PlatformIdentifier:
     def _wait_connected(self, timeout_s: float) -> None:
         def connected() -> bool:
             return (
-                self.node.count_subscribers(topics.PLATFORM_SETPOINT) > 0
-                and self.node.count_publishers(topics.PLATFORM_MEASURED) > 0
+                self.node.count_subscribers(topics.relative(topics.PLATFORM_SETPOINT)) > 0
+                and self.node.count_publishers(topics.relative(topics.PLATFORM_MEASURED)) > 0
             )
 
         if not self._spin_until(connected, timeout_s):

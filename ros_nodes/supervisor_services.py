@@ -46,7 +46,7 @@ class RunServices(Node):
         return response
 
     def _readiness(self) -> str:
-        present = {name for name, _ in self.get_node_names_and_namespaces()}
+        present = base.nodes_in_namespace(self)
         return self._live.nodes.readiness(present, self._steady.now().nanoseconds)
 
     def _on_arm(self, request: Trigger.Request, response: _Response) -> _Response:
@@ -124,7 +124,8 @@ def _wait_for_caller_name(node: Node, timeout_s: float) -> str:
 def estop_callers(node: Node) -> str:
     """Who holds a client of ``/supervisor/estop``, as the ROS graph tells (the request writers
     of the service's DDS topic); a caller outside the graph cannot be named."""
-    request_topic = f"rq{topics.SUPERVISOR_ESTOP}Request"
+    service = node.resolve_service_name(topics.relative(topics.SUPERVISOR_ESTOP))
+    request_topic = f"rq{service}Request"
     infos = node.get_publishers_info_by_topic(request_topic, no_mangle=True)
     # an endpoint whose node's name has not arrived yet (rmw's _NODE_NAME_UNKNOWN_ placeholder)
     named = [info for info in infos if "_UNKNOWN_" not in info.node_name + info.node_namespace]

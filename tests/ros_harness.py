@@ -95,7 +95,9 @@ class NodeSet:
         params_file = self.work_dir / f"params_{len(self.processes)}.yaml"
         params_file.write_text(yaml.safe_dump(document))
         for name in nodes:
-            self.processes[name] = launcher.start_node(name, params_file, self.env, self.work_dir)
+            self.processes[name] = launcher.start_node(
+                name, params_file, self.env, self.work_dir, keep_fds=self.lease.fds
+            )
 
     def log(self, name: str) -> str:
         return self.processes[name].log_path.read_text(errors="replace")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import sys
@@ -11,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ros_nodes import names
 from sim_core.config.schema import load_yaml
 from sim_core.errors import ConfigError
 from sim_core.run_config import (
@@ -19,6 +21,14 @@ from sim_core.run_config import (
     run_config_from_mapping,
     with_changes,
 )
+
+
+def namespace_argument(text: str) -> str:
+    """``--namespace``: a ROS namespace (:func:`ros_nodes.names.check_namespace`)."""
+    try:
+        return names.check_namespace(text)
+    except ConfigError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix("--namespace ")) from None
 
 
 def is_wing_config(path: Path | None) -> bool:

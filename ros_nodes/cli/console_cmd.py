@@ -6,6 +6,8 @@ import argparse
 import os
 from pathlib import Path
 
+from ros_nodes.cli.common import namespace_argument
+
 DESCRIPTION = """Serve the operator console of the run in ROS domain --domain-id: a page (open
 the printed address in a browser) with the live heave, pitch and root loads against the offline
 free-flight reference, the supervisor's state, each node's health, and the arm, start, stop and
@@ -22,6 +24,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "console", help="watch and steer a run in a browser", description=DESCRIPTION
     )
     parser.add_argument("--domain-id", type=int, required=True, help="the run's ROS_DOMAIN_ID")
+    parser.add_argument(
+        "--namespace",
+        type=namespace_argument,
+        default="",
+        metavar="NS",
+        help="the run's ROS namespace (hybrid-tunnel run --namespace; default: the root)",
+    )
     parser.add_argument("--config", type=Path, help="the run's config (for the reference)")
     parser.add_argument("--mode", choices=("feedback", "feedforward"), default="feedback")
     parser.add_argument(
@@ -76,7 +85,7 @@ def console_parameters(args: argparse.Namespace) -> list[str]:
     }
     if args.duration is not None:
         values["loop.duration_s"] = str(float(args.duration))
-    ros_args = ["--ros-args"]
+    ros_args = ["--ros-args", *(["-r", f"__ns:={args.namespace}"] if args.namespace else [])]
     for name, value in values.items():
         ros_args += ["-p", f"{name}:={value}" if value != "" else f"{name}:=''"]
     return ros_args

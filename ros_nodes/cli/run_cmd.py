@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ros_nodes import run_dirs
+from ros_nodes.cli.common import namespace_argument
 from sim_core.run.modes import CLOCK_MODES, RUN_MODES, ClockMode, RunMode
 
 if TYPE_CHECKING:
@@ -64,6 +65,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     parser.add_argument(
         "--domain-id", type=int, default=None, metavar="N", help="ROS_DOMAIN_ID (default: free)"
+    )
+    parser.add_argument(
+        "--namespace",
+        type=namespace_argument,
+        default="",
+        metavar="NS",
+        help="the rig's ROS namespace (e.g. /rig_a): every node, topic and service of the run "
+        "under it, so two rigs share a ROS domain without seeing each other (default: the root)",
     )
     parser.add_argument(
         "--rt-priority",
@@ -257,6 +266,7 @@ def _launch_into(
             profile=profile,
             out=run_dir,
             domain_id=args.domain_id,
+            namespace=args.namespace,
             rt_priority=args.rt_priority,
             extra_params=({"/**": {"compensation.enabled": False}} if args.no_compensation else {}),
             transport=args.transport,

@@ -12,6 +12,7 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from msgs_py import console_protocol as protocol
+from msgs_py import topics
 
 Reply = Callable[[str], None]
 
@@ -23,7 +24,7 @@ class CommandRelay:
         self._node = node
         self._commands: queue.SimpleQueue[tuple[protocol.Command, Reply]] = queue.SimpleQueue()
         self._clients = {
-            service: node.create_client(Trigger, service)
+            service: node.create_client(Trigger, topics.relative(service))
             for service in protocol.COMMAND_SERVICES.values()
         }
 

@@ -35,6 +35,8 @@ class SupervisorClient:
         domain_id: int,
         check: Callable[[], None] = lambda: None,
         environment: dict[str, str] | None = None,
+        *,
+        namespace: str = "",
     ) -> None:
         """``environment``: the nodes' transport variables (the same Fast DDS profile and static
         peers as the nodes); absent ones are removed from this process's environment."""
@@ -48,9 +50,9 @@ class SupervisorClient:
         self.node_values: dict[str, dict[str, str]] = {}
         """The last diagnostics values of every node (e.g. the platform's loop timing)."""
         self._node: Any = None
-        self._init_ros(domain_id)
+        self._init_ros(domain_id, namespace)
 
-    def _init_ros(self, domain_id: int) -> None:
+    def _init_ros(self, domain_id: int, namespace: str) -> None:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
         for name in TRANSPORT_VARIABLES:
@@ -73,12 +75,15 @@ class SupervisorClient:
             domain_id=domain_id,
             signal_handler_options=SignalHandlerOptions.NO,
         )
-        self._node = rclpy.create_node(names.LAUNCHER, context=self._context)
+        self._node = rclpy.create_node(
+            names.LAUNCHER, namespace=namespace or None, context=self._context
+        )
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
         self._Trigger = Trigger
         self._clients = {
-            service: self._node.create_client(Trigger, service) for service in SERVICES
+            service: self._node.create_client(Trigger, topics.relative(service))
+            for service in SERVICES
         }
 
         def on_state(msg: String) -> None:
@@ -95,11 +100,11 @@ class SupervisorClient:
                     self.lockstep_finished = True
 
         self._node.create_subscription(
-            String, topics.SUPERVISOR_STATE, on_state, qos.to_rclpy(qos.LATCHED)
+            String, topics.relative(topics.SUPERVISOR_STATE), on_state, qos.to_rclpy(qos.LATCHED)
         )
         self._node.create_subscription(
             convert.DiagnosticArray,
-            topics.DIAGNOSTICS,
+            topics.relative(topics.DIAGNOSTICS),
             on_diagnostics,
             qos.to_rclpy(qos.DIAGNOSTICS),
         )
@@ -135,7 +140,8 @@ class SupervisorClient:
         return bool(result.success), str(result.message)
 
     def missing_nodes(self, required: tuple[str, ...]) -> list[str]:
-        present = {name for name, _ in self._node.get_node_names_and_namespaces()}
+        own = self._node.get_namespace()
+        present = {n for n, ns in self._node.get_node_names_and_namespaces() if ns == own}
         return [node for node in required if node not in present]
 
     def emergency_stop(self, say: Callable[[str], None]) -> None:
@@ -144,7 +150,9 @@ class SupervisorClient:
         if self._node is None:
             return
         try:
-            client = self._node.create_client(self._Trigger, topics.SUPERVISOR_ESTOP)
+            client = self._node.create_client(
+                self._Trigger, topics.relative(topics.SUPERVISOR_ESTOP)
+            )
             end = time.monotonic() + ESTOP_READY_TIMEOUT_S
             while not client.service_is_ready() and time.monotonic() < end:
                 self._executor.spin_once(timeout_sec=0.05)

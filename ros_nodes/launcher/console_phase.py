@@ -103,6 +103,7 @@ def params_file(
     path: Path,
     *,
     duration_s: float | None = None,
+    namespace: str = "",
 ) -> Path:
     """Write the console's parameters (``base``: the run's common ones) to ``path``: never the
     token (:func:`console_env` carries it)."""
@@ -117,7 +118,11 @@ def params_file(
     }
     if duration_s is not None:  # the page's time axis and reference follow --duration
         values["loop.duration_s"] = float(duration_s)
-    path.write_text(yaml.safe_dump({NODE_NAME: {"ros__parameters": values}}, sort_keys=False))
+    path.write_text(
+        yaml.safe_dump(
+            {names.qualified(NODE_NAME, namespace): {"ros__parameters": values}}, sort_keys=False
+        )
+    )
     return path
 
 
@@ -159,8 +164,16 @@ def start_console(run: Launch, params_path: Path, env: dict[str, str]) -> None:
         common,
         run.work_dir / "console_params.yaml",
         duration_s=run.duration_s,
+        namespace=run.options.namespace,
     )
-    process = run.console = start_node(names.CONSOLE, own, console_env(console, env), run.work_dir)
+    process = run.console = start_node(
+        names.CONSOLE,
+        own,
+        console_env(console, env),
+        run.work_dir,
+        namespace=run.options.namespace,
+        keep_fds=run.lease.fds if run.lease else (),
+    )
     run.console_url = console.url(port)
     try:  # a console that dies or does not answer is only reported: the run goes on
         run.client.spin_until(

@@ -67,6 +67,10 @@ class RunOptions:
     """Distributed run: the network interface the peers are reached over."""
     remote_nodes: tuple[str, ...] = ()
     """Distributed run: required nodes started on the peers (the launcher waits for them)."""
+    namespace: str = ""
+    """The rig's ROS namespace (``/rig_a``; "" the root): every node, topic and service under it,
+    so two rigs share a domain without seeing each other (:func:`~ros_nodes.names.check_namespace`
+    writes it)."""
     console: ConsoleOptions | None = None
     """Serve the operator console (:mod:`ros_nodes.launcher.console_phase`); with ``operator`` the
     operator arms and starts the run from the page."""
@@ -109,5 +113,5 @@ def run_params(options: RunOptions, bag: Path, duration_s: float) -> dict[str, A
         else:
             per_node.setdefault(node, {}).update(values)
     for node, values in per_node.items():
-        document[node] = {"ros__parameters": values}
+        document[names.qualified(node, options.namespace)] = {"ros__parameters": values}
     return document

@@ -133,7 +133,7 @@ class Launch:
 
     def start(self) -> None:
         options = self.options
-        self.lease = reserve_domain_id(options.domain_id)
+        self.lease = reserve_domain_id(options.domain_id, namespace=options.namespace)
         domain_id = self.lease.domain_id
         params_file = self.work_dir / "params.yaml"
         params_file.write_text(
@@ -147,12 +147,23 @@ class Launch:
         )
         self.say(describe(self.network, profile))
         transport_env = {name: env[name] for name in TRANSPORT_VARIABLES if name in env}
-        client = self.client = SupervisorClient(domain_id, self._check, transport_env)
+        client = self.client = SupervisorClient(
+            domain_id, self._check, transport_env, namespace=options.namespace
+        )
         self.bag.parent.mkdir(parents=True, exist_ok=True)
         local = [n for n in self.nodes if n not in self.options.remote_nodes]
         order = sorted(local, key=lambda name: name != names.RECORDER)  # the recorder first
         for name in order:
-            self.processes.append(start_node(name, params_file, env, self.work_dir))
+            self.processes.append(
+                start_node(
+                    name,
+                    params_file,
+                    env,
+                    self.work_dir,
+                    namespace=options.namespace,
+                    keep_fds=self.lease.fds,
+                )
+            )
         try:
             client.spin_until(
                 lambda: not client.missing_nodes(self.nodes), options.graph_timeout_s, "the nodes"

@@ -13,6 +13,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -44,30 +45,45 @@ class NodeProcess:
                 pass
 
 
-def node_command(name: str, params_file: Path) -> list[str]:
+def node_command(name: str, params_file: Path, namespace: str = "") -> list[str]:
+    """The command line of node ``name``; under ``namespace`` (``/rig_a``, "" for the root) all
+    its topics, services and lifecycle clients move there (:func:`msgs_py.topics.relative`)."""
+    ros_args = ["-r", f"__node:={name}"]
+    if namespace:
+        ros_args += ["-r", f"__ns:={namespace}"]
     return [
         sys.executable,
         "-m",
         names.MODULES[name],
         "--ros-args",
-        "-r",
-        f"__node:={name}",
+        *ros_args,
         "--params-file",
         str(params_file),
     ]
 
 
-def start_node(name: str, params_file: Path, env: dict[str, str], log_dir: Path) -> NodeProcess:
-    """Start node ``name`` in its own session, stdout and stderr to ``log_dir/<name>.log``."""
+def start_node(
+    name: str,
+    params_file: Path,
+    env: dict[str, str],
+    log_dir: Path,
+    *,
+    namespace: str = "",
+    keep_fds: Sequence[int] = (),
+) -> NodeProcess:
+    """Start node ``name`` (under ``namespace``) in its own session, stdout and stderr to
+    ``log_dir/<name>.log``; ``keep_fds`` stay open in it (the domain lease's locks:
+    :attr:`ros_nodes.launcher.domains.DomainLease.fds`)."""
     log_path = log_dir / f"{name}.log"
     with log_path.open("wb") as log:
         popen = subprocess.Popen(
-            node_command(name, params_file),
+            node_command(name, params_file, namespace),
             stdin=subprocess.DEVNULL,
             stdout=log,
             stderr=subprocess.STDOUT,
             env=env,
             start_new_session=True,
+            pass_fds=tuple(keep_fds),
         )
     return NodeProcess(name, popen, log_path)
 

@@ -53,15 +53,27 @@ class AeroelasticModel(Node):
         self._last_stamp_ns, self._bad_inputs = -1, 0
         self._target_cdr = b""
         control = qos.to_rclpy(qos.control_qos(self.clock_mode))
-        self._publisher = self.create_publisher(JointTrajectory, topics.MODEL_TARGET, control)
-        self.create_subscription(
-            JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True
+        self._publisher = self.create_publisher(
+            JointTrajectory, topics.relative(topics.MODEL_TARGET), control
         )
         self.create_subscription(
-            WrenchStamped, topics.BALANCE_WRENCH, self._on_wrench, control, raw=True
+            JointTrajectory,
+            topics.relative(topics.PLATFORM_MEASURED),
+            self._on_measured,
+            control,
+            raw=True,
+        )
+        self.create_subscription(
+            WrenchStamped,
+            topics.relative(topics.BALANCE_WRENCH),
+            self._on_wrench,
+            control,
+            raw=True,
         )
         latched = qos.to_rclpy(qos.qos_for(topics.SETPOINT_COMMAND))
-        self.create_subscription(String, topics.SETPOINT_COMMAND, self._on_command, latched)
+        self.create_subscription(
+            String, topics.relative(topics.SETPOINT_COMMAND), self._on_command, latched
+        )
         self._run = base.RunStateWatch(self)
         self.diagnostics = base.Diagnostics(self, names.MODEL)
         self.tunables.watch(busy=self._run.busy, check=self._check_config, apply=self._build)

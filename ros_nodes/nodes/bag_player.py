@@ -66,12 +66,18 @@ class BagPlayer(Node):
         self._created_ns = self._steady.now().nanoseconds
         self._sent_ns = self._created_ns
         control = qos.to_rclpy(qos.CONTROL)
-        self._clock_pub = self.create_publisher(Clock, topics.CLOCK_TOPIC, qos.to_rclpy(qos.CLOCK))
-        self._measured_pub = self.create_publisher(
-            JointTrajectory, topics.PLATFORM_MEASURED, control
+        self._clock_pub = self.create_publisher(
+            Clock, topics.relative(topics.CLOCK_TOPIC), qos.to_rclpy(qos.CLOCK)
         )
-        self._wrench_pub = self.create_publisher(WrenchStamped, topics.BALANCE_WRENCH, control)
-        self.create_subscription(JointTrajectory, topics.MODEL_TARGET, self._on_target, control)
+        self._measured_pub = self.create_publisher(
+            JointTrajectory, topics.relative(topics.PLATFORM_MEASURED), control
+        )
+        self._wrench_pub = self.create_publisher(
+            WrenchStamped, topics.relative(topics.BALANCE_WRENCH), control
+        )
+        self.create_subscription(
+            JointTrajectory, topics.relative(topics.MODEL_TARGET), self._on_target, control
+        )
         self._clock_msg = Clock()
         self._measured_msg = JointTrajectory()
         self._wrench_msg = WrenchStamped()
@@ -97,7 +103,7 @@ class BagPlayer(Node):
         return (
             self._measured_pub.get_subscription_count() > 0
             and self._wrench_pub.get_subscription_count() > 0
-            and self.count_publishers(topics.MODEL_TARGET) > 0
+            and self.count_publishers(topics.relative(topics.MODEL_TARGET)) > 0
         )
 
     def _publish_step(self, k: int) -> None:

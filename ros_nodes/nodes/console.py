@@ -120,20 +120,27 @@ class Console(Node):
         ):
             self.create_subscription(
                 convert.JointTrajectory,
-                topic,
+                topics.relative(topic),
                 lambda data, columns=columns: self._on_motion(data, columns),
                 control,
                 raw=True,
             )
         self.create_subscription(
-            convert.WrenchStamped, topics.BALANCE_WRENCH, self._on_wrench, control, raw=True
+            convert.WrenchStamped,
+            topics.relative(topics.BALANCE_WRENCH),
+            self._on_wrench,
+            control,
+            raw=True,
         )
         self.create_subscription(
-            String, topics.SUPERVISOR_STATE, self._on_state, qos.to_rclpy(qos.STATE_HISTORY)
+            String,
+            topics.relative(topics.SUPERVISOR_STATE),
+            self._on_state,
+            qos.to_rclpy(qos.STATE_HISTORY),
         )
         self.create_subscription(
             convert.DiagnosticArray,
-            topics.DIAGNOSTICS,
+            topics.relative(topics.DIAGNOSTICS),
             self._on_diagnostics,
             qos.to_rclpy(qos.DIAGNOSTICS),
         )

@@ -73,9 +73,15 @@ class LoadSource(LifecycleNode):
         except HybridTunnelError as exc:
             return base.configure_failed(self, "configure", exc)
         control = qos.to_rclpy(qos.control_qos(self.clock_mode))
-        self._publisher = self.create_publisher(WrenchStamped, topics.BALANCE_WRENCH, control)
+        self._publisher = self.create_publisher(
+            WrenchStamped, topics.relative(topics.BALANCE_WRENCH), control
+        )
         self._subscription = self.create_subscription(
-            JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True
+            JointTrajectory,
+            topics.relative(topics.PLATFORM_MEASURED),
+            self._on_measured,
+            control,
+            raw=True,
         )
         self.tunables.watch(busy=self._busy, check=self._check_config, apply=self._apply_sections)
         self._report("inactive", convert.DiagnosticLevel.OK)

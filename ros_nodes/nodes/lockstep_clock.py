@@ -43,7 +43,9 @@ class LockstepClock(Node):
         self._steady = base.steady_clock()
         self._config = base.declare_run_config(self.tunables, ("loop", "lockstep"))
         self._apply(self.tunables.sections)
-        self._clock_pub = self.create_publisher(Clock, topics.CLOCK_TOPIC, qos.to_rclpy(qos.CLOCK))
+        self._clock_pub = self.create_publisher(
+            Clock, topics.relative(topics.CLOCK_TOPIC), qos.to_rclpy(qos.CLOCK)
+        )
         self._clock_msg = Clock()
         self._finished = False
         self._stalled = False
@@ -52,12 +54,15 @@ class LockstepClock(Node):
         self._gate = StepGate([topic for topic, _ in _STAGES])
         control = qos.to_rclpy(qos.CONTROL)
         self.create_subscription(
-            String, topics.SUPERVISOR_STATE, self._on_state, qos.to_rclpy(qos.LATCHED)
+            String,
+            topics.relative(topics.SUPERVISOR_STATE),
+            self._on_state,
+            qos.to_rclpy(qos.LATCHED),
         )
         self._stage_subscriptions = {
             topic: self.create_subscription(
                 WrenchStamped if topic == topics.BALANCE_WRENCH else JointTrajectory,
-                topic,
+                topics.relative(topic),
                 lambda msg, topic=topic: self._on_stage(topic, msg),
                 control,
             )

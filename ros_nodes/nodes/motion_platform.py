@@ -62,10 +62,10 @@ class MotionPlatform(LifecycleNode):
         control = qos.to_rclpy(qos.control_qos(self.clock_mode))
         self._state_pubs = {
             topics.PLATFORM_MEASURED: self.create_publisher(
-                JointTrajectory, topics.PLATFORM_MEASURED, control
+                JointTrajectory, topics.relative(topics.PLATFORM_MEASURED), control
             ),
             topics.PLATFORM_JOINT_STATES: self.create_publisher(
-                convert.JointState, topics.PLATFORM_JOINT_STATES, control
+                convert.JointState, topics.relative(topics.PLATFORM_JOINT_STATES), control
             ),
         }
         self._measured_pub = self._state_pubs[topics.PLATFORM_MEASURED]
@@ -73,13 +73,19 @@ class MotionPlatform(LifecycleNode):
         self._endpoints = [
             *self._state_pubs.values(),
             self.create_subscription(
-                JointTrajectory, topics.PLATFORM_SETPOINT, self._on_setpoint, control, raw=True
+                JointTrajectory,
+                topics.relative(topics.PLATFORM_SETPOINT),
+                self._on_setpoint,
+                control,
+                raw=True,
             ),
         ]
         if self.clock_mode == ClockMode.LOCKSTEP:
             clock_qos = qos.to_rclpy(qos.CLOCK)
             self._endpoints.append(
-                self.create_subscription(Clock, topics.CLOCK_TOPIC, self._on_clock, clock_qos)
+                self.create_subscription(
+                    Clock, topics.relative(topics.CLOCK_TOPIC), self._on_clock, clock_qos
+                )
             )
         base.watch_run_config(
             self.tunables,

@@ -55,12 +55,18 @@ class ProfilePlayer(Node):
         self._finished = False
         self._measured = np.zeros((3, 2))
         control = qos.to_rclpy(qos.control_qos(self.clock_mode))
-        self._publisher = self.create_publisher(JointTrajectory, topics.MODEL_TARGET, control)
-        self.create_subscription(
-            JointTrajectory, topics.PLATFORM_MEASURED, self._on_measured, control, raw=True
+        self._publisher = self.create_publisher(
+            JointTrajectory, topics.relative(topics.MODEL_TARGET), control
         )
-        self.create_service(Trigger, topics.PROFILE_START, self._on_start)
-        self.create_service(Trigger, topics.PROFILE_STOP, self._on_stop)
+        self.create_subscription(
+            JointTrajectory,
+            topics.relative(topics.PLATFORM_MEASURED),
+            self._on_measured,
+            control,
+            raw=True,
+        )
+        self.create_service(Trigger, topics.relative(topics.PROFILE_START), self._on_start)
+        self.create_service(Trigger, topics.relative(topics.PROFILE_STOP), self._on_stop)
         self._run = base.RunStateWatch(self)
         self.tunables.watch(busy=self._run.busy, check=self._check_config, apply=self._apply)
         self.diagnostics = base.Diagnostics(self, names.PROFILE_PLAYER)

@@ -2,7 +2,10 @@
 
 One raw subscription per topic (the project topics of :mod:`msgs_py.topics`, including
 ``/rosout``, ``/diagnostics``, ``/clock`` and the supervisor's setpoint command), each with
-the topic's QoS and a deep history (:func:`msgs_py.qos.deepened`). The CDR bytes go unchanged
+the topic's QoS and a deep history (:func:`msgs_py.qos.deepened`), by its relative name: under
+a namespace (``__ns:=/rig_a``) the rig's own topics, recorded under their canonical names
+(``/balance/wrench``), with the namespace in the bag's metadata; of ``/rosout``, the domain's log,
+only the lines of the rig's own loggers. The CDR bytes go unchanged
 to :meth:`msgs_py.bag.writer.BagWriter.write_serialized`: log time is the receive time on the node's
 clock (sim time in lockstep), publish time the sender's source timestamp. The run config text and
 the software version are stored in the bag. The bag is finalised (summary, index,
@@ -71,8 +74,15 @@ class Recorder(Node):
             bag_path,
             config_text=run_config_text(config),
             software_version=__version__,
-            custom_data={"mode": str(mode), "clock": str(clock_mode)},
+            custom_data={
+                "mode": str(mode),
+                "clock": str(clock_mode),
+                "namespace": self.get_namespace(),
+            },
         )
+        # /rosout is the domain's: under a namespace only this rig's loggers (``rig_a.<node>``)
+        namespace = self.get_namespace().strip("/")
+        self._log_prefix = namespace.replace("/", ".") + "." if namespace else ""
         try:
             self._subscribe(clock_mode, bag_path)
         except BaseException:
@@ -89,7 +99,7 @@ class Recorder(Node):
             self._writer.add_topic(topic, type_name, offered)
             subscription = self.create_subscription(
                 message_class(type_name),
-                topic,
+                topics.relative(topic),
                 lambda data, info, topic=topic: self._on_message(topic, data, info),
                 qos.to_rclpy(qos.deepened(offered)),
                 raw=True,
@@ -121,9 +131,18 @@ class Recorder(Node):
         except (_rclpy.RCLError, RuntimeError, InvalidHandle):  # the clock is gone at shutdown
             stamp_ns = self._last_log_ns
         self._last_log_ns = stamp_ns
+        if topic == topics.ROSOUT and self._log_prefix and not self._ours(data):
+            return
         publish_ns = int(info.get("source_timestamp", stamp_ns)) if info else stamp_ns
         self._writer.write_serialized(topic, stamp_ns, data, publish_time_ns=publish_ns)
         self._count += 1
+
+    def _ours(self, data: bytes) -> bool:
+        """A /rosout line of a logger in this rig's namespace."""
+        from rcl_interfaces.msg import Log
+        from rclpy.serialization import deserialize_message
+
+        return str(deserialize_message(data, Log).name).startswith(self._log_prefix)
 
     def _check_matched(self) -> None:
         """Report which control topics have no matched publisher yet. DDS matches endpoints

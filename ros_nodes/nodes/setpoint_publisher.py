@@ -53,17 +53,28 @@ class SetpointPublisher(Node):
         self._last_stamp_ns = -1
         self._self_timer = None
         control = qos.to_rclpy(qos.control_qos(self.clock_mode))
-        self._publisher = self.create_publisher(JointTrajectory, topics.PLATFORM_SETPOINT, control)
+        self._publisher = self.create_publisher(
+            JointTrajectory, topics.relative(topics.PLATFORM_SETPOINT), control
+        )
         self.create_subscription(
-            JointTrajectory, topics.MODEL_TARGET, self._on_target, control, raw=True
+            JointTrajectory,
+            topics.relative(topics.MODEL_TARGET),
+            self._on_target,
+            control,
+            raw=True,
         )
         if self._lockstep:
             self.create_subscription(
-                convert.DiagnosticArray, topics.SUPERVISOR_VERDICT, self._on_verdict, control
+                convert.DiagnosticArray,
+                topics.relative(topics.SUPERVISOR_VERDICT),
+                self._on_verdict,
+                control,
             )
         else:
             latched = qos.to_rclpy(qos.qos_for(topics.SETPOINT_COMMAND))
-            self.create_subscription(String, topics.SETPOINT_COMMAND, self._on_command, latched)
+            self.create_subscription(
+                String, topics.relative(topics.SETPOINT_COMMAND), self._on_command, latched
+            )
         self._run = base.RunStateWatch(self)
         self.diagnostics = base.Diagnostics(self, names.SETPOINT)
         self.tunables.watch(busy=self._run.busy, check=self._check_config, apply=self._build)

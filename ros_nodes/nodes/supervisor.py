@@ -94,22 +94,31 @@ class Supervisor(RunServices):
 
     def _create_interfaces(self) -> None:
         self._state_pub = self.create_publisher(
-            String, topics.SUPERVISOR_STATE, qos.to_rclpy(qos.LATCHED)
+            String, topics.relative(topics.SUPERVISOR_STATE), qos.to_rclpy(qos.LATCHED)
         )
         command_qos = qos.to_rclpy(qos.qos_for(topics.SETPOINT_COMMAND))
-        self._command_pub = self.create_publisher(String, topics.SETPOINT_COMMAND, command_qos)
+        self._command_pub = self.create_publisher(
+            String, topics.relative(topics.SETPOINT_COMMAND), command_qos
+        )
         control = qos.to_rclpy(qos.control_qos(self.clock_mode))
         if self._lockstep:
             self._verdict_pub = self.create_publisher(
-                convert.DiagnosticArray, topics.SUPERVISOR_VERDICT, control
+                convert.DiagnosticArray, topics.relative(topics.SUPERVISOR_VERDICT), control
             )
         self.diagnostics = base.Diagnostics(self, names.SUPERVISOR)
         diagnostics_qos = qos.to_rclpy(qos.DIAGNOSTICS)
         self.create_subscription(
-            convert.DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, diagnostics_qos
+            convert.DiagnosticArray,
+            topics.relative(topics.DIAGNOSTICS),
+            self._on_diagnostics,
+            diagnostics_qos,
         )
         self.create_subscription(
-            convert.WrenchStamped, topics.BALANCE_WRENCH, self._on_wrench, control, raw=True
+            convert.WrenchStamped,
+            topics.relative(topics.BALANCE_WRENCH),
+            self._on_wrench,
+            control,
+            raw=True,
         )
         for service, handler in (
             (topics.SUPERVISOR_ARM, self._on_arm),
@@ -117,7 +126,7 @@ class Supervisor(RunServices):
             (topics.SUPERVISOR_STOP, self._on_stop),
             (topics.SUPERVISOR_ESTOP, self._on_estop),
         ):
-            self.create_service(Trigger, service, handler)
+            self.create_service(Trigger, topics.relative(service), handler)
         self.create_timer(0.05, self._watchdog, clock=self._steady)
 
     def _on_state(self, state: RunState, reason: str) -> None:
@@ -185,7 +194,7 @@ class Supervisor(RunServices):
 
     def _graph_watchdog(self) -> None:
         if self.machine.active or self._managed.pending:
-            present = {name for name, _ in self.get_node_names_and_namespaces()}
+            present = base.nodes_in_namespace(self)
             reason = self._live.nodes.missing(present)
             if reason:
                 self.machine.fault(reason)

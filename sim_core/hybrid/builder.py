@@ -221,7 +221,14 @@ class LoopBuilder:
         kernel = prediction or self.model_kernel(artifact_path)
         divergence = DivergenceWatchdog(subject, self.config.model.state_bound)
         fidelity = self.fidelity(prediction)
-        return ModelStage(kernel, self.sync_watchdog(), self.faults(), divergence, fidelity)
+        return ModelStage(
+            kernel,
+            self.sync_watchdog(),
+            self.faults(),
+            divergence,
+            fidelity,
+            period_s=self.period_s,
+        )
 
     def command_stage(self) -> CommandCompensator:
         """The command stage of ``compensation``: the inverse of the assumed servo, with the

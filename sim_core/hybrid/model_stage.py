@@ -14,13 +14,22 @@ Stage 3 of :mod:`sim_core.loop.tick` as the model node and the offline loop both
 4. the run's fidelity estimator (:mod:`sim_core.run.fidelity`) updates its estimate of the
    result's error from the target, the measured motion and wrench and the prediction's load
    correction;
-5. the first fault is latched, in this precedence within a tick: a diverged model, a non-finite
+5. ticks whose input never came (realtime, best-effort topics: a lost wrench) are stepped
+   too, before the tick that came after them: the model's time is the loop's, so a lost message
+   does not slow the aircraft down against the wing. Their input is interpolated between the
+   ticks on either side; the watchdog and the fidelity estimator see them as ticks not watched
+   (their histories stay on the loop's ticks). Counted in :attr:`ModelStage.lost_ticks`; a gap of
+   more than :data:`MAX_CATCH_UP` ticks is stepped only that far (the supervisor's liveness
+   watchdog faults a loop that stalls);
+6. the first fault is latched, in this precedence within a tick: a diverged model, a non-finite
    input, the platform out of sync, then the estimated error beyond the fault bound. The
    latched :attr:`fault` is what the node puts on ``/diagnostics`` (ERROR) and the offline loop
    hands to the supervisor, prefixed ``model: ``.
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 from sim_core.loop.compensation.prediction import PredictiveModel
 from sim_core.loop.setpoints import SetpointCommand
@@ -33,6 +42,8 @@ from sim_core.run.timebase import s_to_ns
 from sim_core.run.watchdog import DivergenceWatchdog
 
 SUBJECT = "model"
+MAX_CATCH_UP = 100
+"""Most lost ticks stepped before one that came (100 ms at 1 kHz)."""
 
 
 class ModelStage:
@@ -46,8 +57,11 @@ class ModelStage:
         faults: FaultInjector,
         divergence: DivergenceWatchdog,
         fidelity: FidelityEstimator | None = None,
+        *,
+        period_s: float,
     ) -> None:
         self.kernel = kernel
+        self.period_s = period_s
         self.fidelity = fidelity
         self.watchdog = watchdog
         self.faults = faults
@@ -59,6 +73,14 @@ class ModelStage:
         """Whether the last step latched :attr:`fault`."""
         self.counts = {status.name: 0 for status in KernelStatus}
         self.steps = 0
+        self.lost_ticks = 0
+        """Ticks whose input never came (item 5 of the module docstring)."""
+        self.kernel_steps = 0
+        """Steps of the model: :attr:`steps` and the lost ticks stepped."""
+        self._last_t_s: float | None = None
+        self._last_wrench = np.zeros(6)
+        self._last_measured = motion()
+        self._unwatched = np.full((3, 2), np.nan)
 
     def reset(self) -> None:
         self.kernel.reset()
@@ -69,6 +91,8 @@ class ModelStage:
         self.fault, self.latched_now = "", False
         self.counts = dict.fromkeys(self.counts, 0)
         self.steps = 0
+        self.lost_ticks = self.kernel_steps = 0
+        self._last_t_s = None
 
     def command(self, verdict: str) -> None:
         """The supervisor's command: the watchdog and the fidelity estimator watch only while
@@ -84,6 +108,14 @@ class ModelStage:
 
     def step(self, t_s: float, inp: tuple[FloatArray, Motion]) -> tuple[Motion, KernelStatus]:
         wrench, measured = inp
+        last_t_s = self._last_t_s
+        if last_t_s is not None:
+            lost = round((t_s - last_t_s) / self.period_s) - 1
+            if lost > 0:
+                self._catch_up(last_t_s, lost, wrench, measured)
+        self._last_t_s = t_s
+        self._last_wrench[:] = wrench
+        self._last_measured[:] = measured
         kernel = self.kernel
         if isinstance(kernel, ModelKernel):
             target, status = kernel.step(t_s, (wrench, measured[2]))
@@ -101,6 +133,7 @@ class ModelStage:
             correction = None if isinstance(kernel, ModelKernel) else kernel.load_correction
             _, unfaithful = self.fidelity.step(t_s, (target, measured, wrench, correction))
         self.steps += 1
+        self.kernel_steps += 1
         self.counts[status.name] += 1
         self.latched_now = False
         if status == KernelStatus.DIVERGED:
@@ -123,15 +156,35 @@ class ModelStage:
             self._latch(trip.detail if trip else "estimated error beyond the fault bound")
         return target, status
 
+    def _catch_up(self, last_t_s: float, lost: int, wrench: FloatArray, measured: Motion) -> None:
+        """Step the ``lost`` ticks after ``last_t_s`` on inputs interpolated towards this
+        tick's, unwatched (module docstring, item 5)."""
+        self.lost_ticks += lost
+        kernel, span = self.kernel, lost + 1
+        stepped = min(lost, MAX_CATCH_UP)
+        self.kernel_steps += stepped
+        for i in range(1, stepped + 1):
+            t_i = last_t_s + i * self.period_s
+            w = i / span
+            held_wrench = (1.0 - w) * self._last_wrench + w * wrench
+            held = (1.0 - w) * self._last_measured + w * measured
+            if isinstance(kernel, ModelKernel):
+                target, _ = kernel.step(t_i, (held_wrench, held[2]))
+            else:
+                target, _ = kernel.step(t_i, (held_wrench, held))
+            self.watchdog.step(t_i, (target, self._unwatched))
+            if self.fidelity is not None:
+                self.fidelity.step(t_i, (target, self._unwatched, held_wrench, None))
+
     def _latch(self, message: str) -> None:
         if self.fault:
             return
         self.fault, self.latched_now = message, True
 
     def values(self) -> dict[str, object]:
-        """The watchdog's figures (tracking indicator, RMS error, energy lag per axis) and the
-        fidelity estimates."""
-        values: dict[str, object] = dict(self.watchdog.values())
+        """The ticks lost, the watchdog's figures (tracking indicator, RMS error, energy lag per
+        axis) and the fidelity estimates."""
+        values: dict[str, object] = {"lost_ticks": self.lost_ticks, **self.watchdog.values()}
         if self.fidelity is not None:
             values.update(self.fidelity.values())
         return values
