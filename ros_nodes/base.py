@@ -304,6 +304,76 @@ def configure_at_start(node: LifecycleNode) -> None:
         raise ConfigureError("configure failed (see the log)")
 
 
+ROS_OWN_PARAMETERS = ("use_sim_time", "start_type_description_service", "qos_overrides.")
+"""Parameters rclpy declares itself (or on demand), never an unknown override."""
+
+
+def addressed_overrides(node: Node, argv: Sequence[str]) -> list[str]:
+    """The parameter names ``argv`` gives ``node`` by name: ``-p NAME:=VALUE`` and the sections
+    of its ``--params-file`` files keyed by its own name (not ``/**``, which holds what a whole
+    run shares and each node takes what it declares of)."""
+    own = {node.get_name(), node.get_fully_qualified_name(), node.get_fully_qualified_name()[1:]}
+    found: list[str] = []
+    ros = False
+    items = iter(argv)
+    for item in items:
+        if item == "--ros-args":
+            ros = True
+        elif item == "--":
+            ros = False
+        elif ros and item in ("-p", "--param"):
+            found.append(next(items, "").split(":=", 1)[0])
+        elif ros and item == "--params-file":
+            found += _params_file_names(next(items, ""), own)
+    return found
+
+
+def _params_file_names(path: str, own: set[str]) -> list[str]:
+    import yaml
+
+    try:
+        with open(path, encoding="utf-8") as stream:
+            document = yaml.safe_load(stream) or {}
+    except (OSError, yaml.YAMLError):
+        return []  # rcl read it already, or failed with its own error
+    names_found: list[str] = []
+    for key, section in document.items() if isinstance(document, dict) else ():
+        if str(key) not in own or not isinstance(section, dict):
+            continue
+        names_found += _flatten(section.get("ros__parameters") or {}, "")
+    return names_found
+
+
+def _flatten(values: Mapping[str, Any], prefix: str) -> list[str]:
+    found: list[str] = []
+    for key, value in values.items():
+        name = f"{prefix}{key}"
+        found += _flatten(value, name + ".") if isinstance(value, dict) else [name]
+    return found
+
+
+def check_overrides(node: Node, argv: Sequence[str]) -> None:
+    """A parameter given to ``node`` by name that it does not declare (a misspelling) is a
+    ``ConfigError`` naming it and the declared names closest to it: ROS would ignore it."""
+    import difflib
+
+    declared = set(node.list_parameters([], 0).names)
+    unknown = [
+        name
+        for name in dict.fromkeys(addressed_overrides(node, argv))
+        if name not in declared and not name.startswith(ROS_OWN_PARAMETERS)
+    ]
+    if unknown:
+        hints = []
+        for name in unknown:
+            close = difflib.get_close_matches(name, sorted(declared), n=1, cutoff=0.6)
+            hints.append(f"{name}" + (f" (did you mean {', '.join(close)}?)" if close else ""))
+        raise ConfigError(
+            f"no such parameter: {'; '.join(hints)}; `ros2 param list {node.get_name()}` lists "
+            "the node's parameters"
+        )
+
+
 PR_SET_PDEATHSIG = 1
 
 
@@ -341,11 +411,13 @@ class _Process:
     executor: Executor | None = None
     realtime: bool = False
 
-    def start(self, factory: Callable[[], Node]) -> Executor:
-        """Build the node (configured if managed), its executor and its scheduling."""
+    def start(self, factory: Callable[[], Node], argv: Sequence[str]) -> Executor:
+        """Build the node (configured if managed), check the parameters ``argv`` gives it by
+        name, build its executor and its scheduling."""
         self.node = node = factory()
         if isinstance(node, LifecycleNode):
             configure_at_start(node)
+        check_overrides(node, argv)
         self.executor = executor = make_executor()
         options = _node_options(node)
         if isinstance(executor, LeanExecutor):
@@ -407,7 +479,7 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     process = _Process()
     exit_code = 0
     try:
-        process.start(factory).spin()
+        process.start(factory, argv).spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SystemError as exc:

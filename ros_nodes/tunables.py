@@ -8,7 +8,8 @@ instead of declaring them a second time.
 Once :meth:`Tunables.watch` is called, every ``set_parameters`` request (what ``ros2 param set``
 and ``--params-file`` loading at run time send) goes through two gates before rclpy accepts it:
 
-1. ``busy()``: a non-empty reason (a run is armed or running, the managed node is active) refuses
+1. ``busy()``: a non-empty reason (for rclpy's ``use_sim_time`` too, never ``true`` on a
+   realtime node) (a run is armed or running, the managed node is active) refuses
    the whole request with that reason;
 2. the new values are put into the typed sections and validated exactly as a config file is
    (:func:`sim_core.config.schema.from_mapping`: strict bounds, choices, cross-field checks), then
@@ -30,6 +31,10 @@ from rclpy.parameter import Parameter
 
 from ros_nodes import params
 from sim_core.errors import HybridTunnelError
+
+SIM_TIME = "use_sim_time"
+"""rclpy's own parameter, gated like the tunables: refused during a run, and ``true`` on a
+realtime node (its loop would be stamped by a clock nobody advances)."""
 
 Sections = Mapping[str, Any]
 """Section key -> config instance: the prefix of a run-config section (``"supervisor"``), the
@@ -119,12 +124,22 @@ class Tunables:
 
     def _on_set(self, changes: list[Parameter]) -> SetParametersResult:
         mine = [change for change in changes if change.name in self._owner]
-        if not mine:
+        sim_time = [change for change in changes if change.name == SIM_TIME]
+        if not mine and not sim_time:
             return SetParametersResult(successful=True)
-        names = ", ".join(change.name for change in mine)
+        names = ", ".join(change.name for change in mine + sim_time)
         why = self._busy()
         if why:
             return self._refuse(f"{names}: not settable while {why}")
+        realtime = self._clock_mode() == "realtime"
+        for change in sim_time:  # a realtime node's time is the wall clock, fixed at start-up
+            if realtime and change.value:
+                return self._refuse(
+                    f"{SIM_TIME} = true: the node runs on the realtime clock (clock_mode, fixed "
+                    "at start-up), whose time is the wall clock; nothing publishes /clock"
+                )
+        if not mine:
+            return SetParametersResult(successful=True)
         try:
             candidate = self.candidate(mine)
             if self._check is not None:
@@ -133,6 +148,12 @@ class Tunables:
             return self._refuse(str(exc))
         self._accepted = candidate
         return SetParametersResult(successful=True)
+
+    def _clock_mode(self) -> str:
+        """The node's ``clock_mode`` parameter ("" if it has none)."""
+        if not self._node.has_parameter("clock_mode"):
+            return ""
+        return str(self._node.get_parameter("clock_mode").value)
 
     def _refuse(self, reason: str) -> SetParametersResult:
         self._node.get_logger().warning(f"parameter set refused: {reason}")

@@ -481,6 +481,12 @@ def test_the_token_comes_from_a_file_or_the_environment_never_elsewhere(tmp_path
         read_token({}, tmp_path / "empty")
     with pytest.raises(ConfigError, match="missing"):
         read_token({}, tmp_path / "missing")
+    (tmp_path / "short").write_text("six666\n")  # the rule of --console-token, wherever it comes
+    with pytest.raises(ConfigError, match="a token of 6 characters, expected at least 16"):
+        read_token({}, tmp_path / "short")
+    with pytest.raises(ConfigError, match=f"{TOKEN_ENV}: a token of 15 characters"):
+        read_token({TOKEN_ENV: "x" * 15})
+    assert read_token({TOKEN_ENV: "x" * 16}) == "x" * 16
 
 
 def test_a_remote_bind_accepts_the_environments_token(monkeypatch):

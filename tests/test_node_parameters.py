@@ -82,6 +82,10 @@ def test_tunables_are_set_between_runs_and_refused_while_one_is_armed(tmp_path: 
         described = describe_parameter(nodes, names.SUPERVISOR, "clock_mode")
         assert described.read_only and "fixed at start-up" in described.additional_constraints
         assert set_parameter(nodes, names.PLATFORM, "tracking.tracking_error_heave_m", 0.03)[0]
+        # rclpy's own use_sim_time: a realtime node never takes sim time
+        ok, why = set_parameter(nodes, names.PLATFORM, "use_sim_time", True)
+        assert not ok and "realtime clock" in why, why
+        assert set_parameter(nodes, names.PLATFORM, "use_sim_time", False)[0]
 
         answers: list[tuple[bool, str]] = []
 
@@ -104,6 +108,8 @@ def test_tunables_are_set_between_runs_and_refused_while_one_is_armed(tmp_path: 
         # a managed node refuses while active, takes it again once inactive
         assert lifecycle_set(nodes, names.PLATFORM, "activate")
         ok, why = set_parameter(nodes, names.PLATFORM, "tracking.tracking_error_heave_m", 0.04)
+        assert not ok and "active" in why, why
+        ok, why = set_parameter(nodes, names.PLATFORM, "use_sim_time", False)
         assert not ok and "active" in why, why
         assert lifecycle_set(nodes, names.PLATFORM, "deactivate")
         assert set_parameter(nodes, names.PLATFORM, "tracking.tracking_error_heave_m", 0.04)[0]
@@ -160,9 +166,17 @@ def test_start_up_errors_name_the_node_and_share_the_code_of_their_kind(tmp_path
     parameter not given): both exit 2, the configuration errors' code (README); a managed node's
     configure error says what was wrong, not only that configure failed."""
     nodes = NodeSet(tmp_path)
-    failing = [names.RECORDER, names.PROFILE_PLAYER, names.PLATFORM]
+    failing = [names.RECORDER, names.PROFILE_PLAYER, names.PLATFORM, names.SUPERVISOR]
     try:
-        nodes.start(failing, {names.PLATFORM: {"overrun.overrun_max_late_fraction": 0.0}})
+        nodes.start(
+            failing,
+            {
+                "/**": {"guard.no_such_tunable": 1.0},  # what a whole run shares: not checked
+                names.PLATFORM: {"overrun.overrun_max_late_fraction": 0.0},
+                # a misspelt parameter addressed to the node (ROS would ignore it)
+                names.SUPERVISOR: {"supervisor": {"heartbeat_timeot_s": 4.0}},
+            },
+        )
         codes = {node: nodes.wait_exit(node, timeout_s=60.0) for node in failing}
     finally:
         nodes.close()
@@ -177,6 +191,10 @@ def test_start_up_errors_name_the_node_and_share_the_code_of_their_kind(tmp_path
         f"{names.PLATFORM}: error: parameter overrun.overrun_max_late_fraction = 0.0"
         in logs[names.PLATFORM]
     ), logs[names.PLATFORM]
+    assert (
+        f"{names.SUPERVISOR}: error: no such parameter: supervisor.heartbeat_timeot_s (did you "
+        "mean supervisor.heartbeat_timeout_s?)" in logs[names.SUPERVISOR]
+    ), logs[names.SUPERVISOR]
     for log in logs.values():
         assert "node: error" not in log and "Traceback" not in log, log
 

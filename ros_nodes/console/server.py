@@ -123,14 +123,17 @@ def check_bind(host: str, token: str | None, allow_remote: bool) -> None:
             f"console host = {host!r}: binding beyond loopback needs the explicit option "
             "(--console-allow-remote, or --allow-remote of 'hybrid-tunnel console') and a token"
         )
-    if not token or len(token) < 16:
+    if not token or len(token) < MIN_TOKEN_LENGTH:
         raise ConfigError(
-            f"console host = {host!r}: a bind beyond loopback needs a token of at least 16 "
+            f"console host = {host!r}: a bind beyond loopback needs a token of at least "
+            f"{MIN_TOKEN_LENGTH} "
             f"characters (in the environment variable {TOKEN_ENV}, or a file named by "
             f"{TOKEN_FILE_ENV} or --console-token-file / --token-file)"
         )
 
 
+MIN_TOKEN_LENGTH = 16
+"""The shortest token the console takes, from wherever it comes (:func:`read_token`)."""
 TOKEN_ENV = "HYBRID_TUNNEL_CONSOLE_TOKEN"
 """Environment variable holding the console's token (never a ROS parameter nor on a command
 line: ``ps`` and ``ros2 param get`` would show it)."""
@@ -143,7 +146,9 @@ TOKEN_FILE_ENV = "HYBRID_TUNNEL_CONSOLE_TOKEN_FILE"
 
 def read_token(environ: dict[str, str] | None = None, path: str | Path | None = None) -> str:
     """The console's token: the first line of ``path`` or of the file named by
-    :data:`TOKEN_FILE_ENV`, else :data:`TOKEN_ENV`; "" when none is given."""
+    :data:`TOKEN_FILE_ENV`, else :data:`TOKEN_ENV`; "" when none is given. A token shorter than
+    :data:`MIN_TOKEN_LENGTH` is a ``ConfigError``, whatever the bind (the rule of
+    ``--console-token``)."""
     import os
 
     env = os.environ if environ is None else environ
@@ -153,11 +158,16 @@ def read_token(environ: dict[str, str] | None = None, path: str | Path | None = 
             lines = Path(file).read_text().splitlines()
         except OSError as exc:
             raise ConfigError(f"console token file {file}: {exc.strerror or exc}") from None
-        token = lines[0].strip() if lines else ""
+        token, source = (lines[0].strip() if lines else ""), f"console token file {file}"
         if not token:
-            raise ConfigError(f"console token file {file}: empty, expected the token")
-        return token
-    return env.get(TOKEN_ENV, "").strip()
+            raise ConfigError(f"{source}: empty, expected the token")
+    else:
+        token, source = env.get(TOKEN_ENV, "").strip(), TOKEN_ENV
+    if token and len(token) < MIN_TOKEN_LENGTH:
+        raise ConfigError(
+            f"{source}: a token of {len(token)} characters, expected at least {MIN_TOKEN_LENGTH}"
+        )
+    return token
 
 
 class ConsoleServer:

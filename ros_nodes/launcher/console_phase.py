@@ -108,7 +108,6 @@ def params_file(
     """Write the console's parameters (``base``: the run's common ones) to ``path``: never the
     token (:func:`console_env` carries it)."""
     values = {
-        **base,
         "host": options.host,
         "port": port,
         "allow_remote": options.allow_remote,
@@ -118,11 +117,11 @@ def params_file(
     }
     if duration_s is not None:  # the page's time axis and reference follow --duration
         values["loop.duration_s"] = float(duration_s)
-    path.write_text(
-        yaml.safe_dump(
-            {names.qualified(NODE_NAME, namespace): {"ros__parameters": values}}, sort_keys=False
-        )
-    )
+    document = {  # the run's common parameters as the run's nodes have them: for every node
+        "/**": {"ros__parameters": dict(base)},
+        names.qualified(NODE_NAME, namespace): {"ros__parameters": values},
+    }
+    path.write_text(yaml.safe_dump(document, sort_keys=False))
     return path
 
 
