@@ -15,13 +15,19 @@ import yaml
 
 from msgs_py import topics
 from ros_nodes import names
-from ros_nodes.launcher import console_phase
+from ros_nodes.launcher import console_phase, firewall, sockets
 from ros_nodes.launcher.client import TRANSPORT_VARIABLES, SupervisorClient
 from ros_nodes.launcher.domains import DomainLease, node_environment, reserve_domain_id
 from ros_nodes.launcher.errors import NodeDied, RunError
 from ros_nodes.launcher.params_file import RunOptions, run_params
 from ros_nodes.launcher.processes import NodeProcess, start_node, stop_nodes
-from ros_nodes.launcher.transport import Network, apply_transport, describe, parse_transport
+from ros_nodes.launcher.transport import (
+    Network,
+    Transport,
+    apply_transport,
+    describe,
+    parse_transport,
+)
 from sim_core.errors import ConfigError
 from sim_core.run.modes import CLOCK_MODES, RUN_MODES, ClockMode, RunMode
 
@@ -175,6 +181,7 @@ class Launch:
                 f"the graph is incomplete after {options.graph_timeout_s:.0f} s: missing "
                 + ", ".join(client.missing_nodes(self.nodes))
             ) from None
+        self._check_confinement(domain_id)
         if options.console is not None:
             console_phase.start_console(self, params_file, env)
         if options.console is not None and options.console.operator:
@@ -183,6 +190,24 @@ class Launch:
             self._arm_and_start(client)
             self.say(f"running ({', '.join(self.nodes)})")
         self.started_wall = time.monotonic()
+
+    def _check_confinement(self, domain_id: int) -> None:
+        """Before anything arms: no node's DDS socket bound beyond loopback (and the peer
+        interface's address), read from /proc (:mod:`ros_nodes.launcher.sockets`). The confined
+        transport refuses to arm otherwise; the rmw's own (``--transport rmw``) says what is
+        reachable."""
+        nodes = {process.name: process.popen.pid for process in self.processes}
+        ports = (firewall.UNIQUE_FLOW_PORTS, firewall.domain_ports(domain_id))
+        found = sockets.exposed(nodes, ports, self.network.addresses())
+        if not found:
+            return
+        listed = "; ".join(str(entry) for entry in found)
+        if self.transport == Transport.CONFINED:
+            raise RunError(
+                f"refusing to arm: the confinement does not hold, DDS ports of domain {domain_id} "
+                f"bound beyond {', '.join(self.network.addresses())}: {listed}"
+            )
+        self.say(f"DDS sockets reachable from the network (--transport rmw): {listed}")
 
     def _unready(self, client: SupervisorClient) -> list[str]:
         """The nodes whose diagnostics do not yet say they are ready for a run (configured, and
