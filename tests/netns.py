@@ -71,6 +71,7 @@ class Hosts:
         self.addresses = [f"10.{net}.{subnet}.{i + 1}" for i in range(n)]
         self.links = [f"{prefix}{i}" for i in range(n)]
         self._switch = f"{prefix}sw_{tag}" if n > 2 else None
+        self._prefix, self._tag, self._net, self._subnet = prefix, tag, net, subnet
         self.created: list[str] = []
 
     def build(self) -> None:
@@ -97,6 +98,28 @@ class Hosts:
             run("ip", "-n", namespace, "addr", "add", f"{address}/24", "dev", link)
             run("ip", "-n", namespace, "link", "set", link, "up")
             run("ip", "-n", namespace, "link", "set", "lo", "up")
+
+    def add_behind(self, index: int) -> tuple[str, str]:
+        """A host behind a second interface of host ``index`` (its own subnet) that routes to
+        the link's subnet through it: the lab-network side of a rig PC. Returns its namespace
+        and address. (Linux on host ``index`` accepts a datagram for its link address from that
+        second interface too: the weak host model the rules have to close.)"""
+        namespace = f"{self._prefix}b{index}_{self._tag}"
+        side, behind = f"{self._prefix}s{index}", f"{self._prefix}sb"
+        subnet = f"10.{self._net}.{(self._subnet + 100) % 250 + 1}"
+        run("ip", "netns", "add", namespace)
+        self.created.append(namespace)
+        run("ip", "link", "add", side, "type", "veth", "peer", "name", behind)
+        run("ip", "link", "set", side, "netns", self.namespaces[index])
+        run("ip", "link", "set", behind, "netns", namespace)
+        run("ip", "-n", self.namespaces[index], "addr", "add", f"{subnet}.1/24", "dev", side)
+        run("ip", "-n", self.namespaces[index], "link", "set", side, "up")
+        run("ip", "-n", namespace, "addr", "add", f"{subnet}.2/24", "dev", behind)
+        run("ip", "-n", namespace, "link", "set", behind, "up")
+        run("ip", "-n", namespace, "link", "set", "lo", "up")
+        link_subnet = self.addresses[index].rsplit(".", 1)[0] + ".0/24"
+        run("ip", "-n", namespace, "route", "add", link_subnet, "via", f"{subnet}.1")
+        return namespace, f"{subnet}.2"
 
     def received_bytes(self, index: int) -> int:
         """Bytes received by host ``index``'s end of its link."""

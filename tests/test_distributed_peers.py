@@ -1,16 +1,21 @@
-"""A distributed run talks only to its named peers: three hosts (namespaces) on one bridge.
+"""A distributed run talks only to its named peers: three hosts (namespaces) on one bridge, and a
+fourth behind host A's second interface.
 
 - host A runs the aeroelastic model and the setpoint publisher by hand, with the profile of
   ``hybrid-tunnel net profile --peers B --interface ...`` (as docs/distributed.md says);
 - host B runs ``hybrid-tunnel run feedback --clock lockstep --peers A --interface ...
   --remote-nodes aeroelastic_model,setpoint_publisher`` (everything else, the bag);
 - host C, on the same link and not a named peer, runs the intruder (tests/intruder.py) naming
-  both A and B as static peers.
+  both A and B as static peers;
+- host D, on A's other interface (the lab network of a rig PC) with a route to the link's subnet
+  through A, runs another intruder naming A's link address: Linux on A delivers it whatever
+  interface it comes in on, so rules on the link's interface alone would let it in.
 
 Every host has its own /dev/shm (tests/netns.py), so A and B talk over the link. With the rules of
 ``hybrid-tunnel net rules`` applied in A and B the run ends ``done`` with every setpoint (computed
-on A) in B's bag, and C reaches nothing; without them C reaches the run, which is why Fast DDS
-without its security plugins needs the firewall here. Needs root, ``ip netns`` and ``nft``.
+on A) in B's bag, and neither C nor D reaches anything; without them both reach the run, which is
+why Fast DDS without its security plugins needs the firewall here. Needs root, ``ip netns`` and
+``nft``.
 """
 
 from __future__ import annotations
@@ -83,10 +88,12 @@ def test_third_host_cannot_reach_a_distributed_run(tmp_path: Path, firewall: boo
     run: Any = None
     try:
         hosts.build()
+        behind = hosts.add_behind(0)
         if firewall:  # before any node: nothing of C ever gets in
             hosts.firewall(0, _rules(hosts, 0, 1, domain_id))
             hosts.firewall(1, _rules(hosts, 1, 0, domain_id))
         processes = _start_hosts_a_and_c(hosts, domain_id, tmp_path, bag)
+        processes.append(_intruder(behind[0], hosts.addresses[0], domain_id, tmp_path, "d"))
         run_args = ["run", "feedback", "--clock", "lockstep", "--duration", str(DURATION_S)]
         run_args += ["--out", str(bag), "--domain-id", str(domain_id)]
         run_args += ["--peers", hosts.addresses[0], "--interface", hosts.links[1]]
@@ -109,9 +116,13 @@ def test_third_host_cannot_reach_a_distributed_run(tmp_path: Path, firewall: boo
             run.wait(timeout=10)
         hosts.close()
     reached = json.loads((tmp_path / "intruder.json").read_text())
-    if not firewall:  # the link alone lets C in: the rules are needed
+    behind_reached = json.loads((tmp_path / "intruder_d.json").read_text())
+    if not firewall:  # the link alone lets C in, and A's other interface lets D in
         assert reached["estop_ready"] or reached["states"], (reached, output)
+        assert behind_reached["matched_subscribers"] > 0, behind_reached  # A's model reads it
         return
+    assert behind_reached.get("matched_subscribers", 0) == 0, behind_reached
+    assert behind_reached["states"] == [] and not behind_reached["estop_ready"], behind_reached
     assert run.returncode == 0, output[-3000:] + (tmp_path / "host_a.log").read_text()
     _check_untouched(latest_run(bag), reached)
     assert processes[0].returncode == 0, (tmp_path / "host_a.log").read_text()
@@ -128,13 +139,18 @@ def _start_hosts_a_and_c(
     host_a += [str(tmp_path), *REMOTE]
     env_a = _host_a_environment(hosts, domain_id, tmp_path)
     processes = [_popen(hosts.namespaces[0], host_a, env_a, tmp_path / "host_a.log")]
-    intruder_env = launcher.node_environment(domain_id)
-    intruder_env["ROS_STATIC_PEERS"] = f"{hosts.addresses[0]};{hosts.addresses[1]}"
-    result = tmp_path / "intruder.json"
-    intruder = [sys.executable, str(REPO / "tests" / "intruder.py"), str(result)]
-    log = tmp_path / "intruder.log"
-    processes.append(_popen(hosts.namespaces[2], intruder, intruder_env, log))
+    peers = f"{hosts.addresses[0]};{hosts.addresses[1]}"
+    processes.append(_intruder(hosts.namespaces[2], peers, domain_id, tmp_path, ""))
     return processes
+
+
+def _intruder(namespace: str, peers: str, domain_id: int, tmp_path: Path, tag: str) -> Any:
+    """The intruder in ``namespace`` naming ``peers``; it writes ``intruder[_tag].json``."""
+    env = launcher.node_environment(domain_id)
+    env["ROS_STATIC_PEERS"] = peers
+    name = f"intruder_{tag}" if tag else "intruder"
+    command = [sys.executable, str(REPO / "tests" / "intruder.py"), str(tmp_path / f"{name}.json")]
+    return _popen(namespace, command, env, tmp_path / f"{name}.log")
 
 
 def _check_untouched(bag: Path, reached: dict[str, Any]) -> None:

@@ -167,6 +167,10 @@ def _attack(
             )
         rest, _ = run.communicate(timeout=300)
         output.append(rest)
+        tables = netns.run(
+            "ip", "netns", "exec", hosts.namespaces[0], "nft", "list", "tables", check=False
+        )
+        output.append(f"nft tables after the run: [{tables.stdout.strip()}]\n")
     finally:
         if intruder is not None:
             _stop(intruder)
@@ -181,8 +185,13 @@ def _attack(
 
 
 def test_single_machine_run_is_unreachable_from_another_host(tmp_path: Path) -> None:
-    _require_netns()
+    reason = netns.unavailable("nft")
+    if reason is not None:
+        pytest.skip(reason)
     code, output, reached, bag = _attack(tmp_path, "confined")
+    # the launcher (root, nft) walls the domain's ports off for the run, and removes the wall
+    assert "firewall: DDS ports of domain" in output, output
+    assert "nft tables after the run: []" in output, output
     summary = json.loads((bag / "summary.json").read_text())
     supervisor_log = (bag / "logs" / "supervisor.log").read_text(errors="replace")
     assert code == 0, output

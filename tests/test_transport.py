@@ -104,8 +104,10 @@ def test_nft_rules_admit_the_peers_and_drop_the_rest() -> None:
     text = nft_rules(Network(("10.0.0.2", "10.0.0.3"), "eth1"), 42)
     accept = 'iifname "eth1" udp dport { 7000-7399, 17900-18149 } ip saddr { 10.0.0.2, 10.0.0.3 }'
     assert accept + " accept" in text, text
-    assert 'iifname "eth1" udp dport { 7000-7399, 17900-18149 } counter drop' in text, text
-    assert text.index("accept\n") < text.index("drop\n")
+    assert '\n    iifname "lo" udp dport { 7000-7399, 17900-18149 } accept' in text, text
+    # dropped on every interface, whatever the destination address: not only on eth1
+    assert "\n    udp dport { 7000-7399, 17900-18149 } counter drop" in text, text
+    assert text.rindex("accept\n") < text.index("drop\n")
     with pytest.raises(ValueError):
         nft_rules(Network(), 42)
 

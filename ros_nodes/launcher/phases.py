@@ -87,6 +87,8 @@ class Launch:
             raise ConfigError("--remote-nodes needs --peers and --interface (a distributed run)")
         self.processes: list[NodeProcess] = []
         self.lease: DomainLease | None = None
+        self.firewall_table = ""
+        """The nft table the launcher installed for the run (removed at the end; "" none)."""
         self.work_dir = Path(tempfile.mkdtemp(prefix="hybrid_tunnel_run_"))
         self.client: SupervisorClient | None = None
         self.console: NodeProcess | None = None
@@ -152,6 +154,7 @@ class Launch:
             f"ROS_DOMAIN_ID={domain_id}, bag {self.bag}"
         )
         self.say(describe(self.network, profile))
+        self._install_firewall(domain_id)
         transport_env = {name: env[name] for name in TRANSPORT_VARIABLES if name in env}
         client = self.client = SupervisorClient(
             domain_id, self._check, transport_env, namespace=options.namespace
@@ -190,6 +193,24 @@ class Launch:
             self._arm_and_start(client)
             self.say(f"running ({', '.join(self.nodes)})")
         self.started_wall = time.monotonic()
+
+    def _install_firewall(self, domain_id: int) -> None:
+        """A single-machine confined run, where the launcher may (root, ``nft``): the domain's
+        DDS ports dropped on every interface but loopback for the run's lifetime
+        (:func:`ros_nodes.launcher.firewall.local_rules`), a second wall behind the profile."""
+        if self.network.distributed or self.transport != Transport.CONFINED:
+            return
+        if not firewall.can_install():
+            return
+        problem = firewall.install(firewall.local_rules(domain_id))
+        if problem:
+            self.say(f"firewall: not installed ({problem}); the profile alone confines the run")
+            return
+        self.firewall_table = firewall.local_table_name(domain_id)
+        self.say(
+            f"firewall: DDS ports of domain {domain_id} dropped on every interface but loopback "
+            f"for the run (nft table inet {self.firewall_table})"
+        )
 
     def _check_confinement(self, domain_id: int) -> None:
         """Before anything arms: no node's DDS socket bound beyond loopback (and the peer
@@ -329,6 +350,8 @@ class Launch:
             self.exit_codes[self.died.name] = self.died.returncode or 0
         if self.client is not None:
             self.client.close()
+        if self.firewall_table:
+            firewall.remove(self.firewall_table)
         if self.lease is not None:
             self.lease.release()
         if self.bag.is_dir():
