@@ -361,6 +361,19 @@ def _compensated(run: Any) -> bool:
     return any(a.delay_s > 0 or a.natural_frequency_hz is not None for a in assumed)
 
 
+def model_inputs(values: dict[str, Any]) -> dict[str, float | int] | None:
+    """The model's lost inputs from its last diagnostics (``None``: not reported): ticks whose
+    wrench never came, the longest gap (s) and the time of the tick that ended it
+    (:class:`sim_core.hybrid.model_stage.ModelStage`)."""
+    if "lost_ticks" not in values:
+        return None
+    return {
+        "lost_ticks": int(float(values["lost_ticks"])),
+        "longest_gap_s": float(values.get("longest_gap_s", 0.0)),
+        "longest_gap_at_s": float(values.get("longest_gap_at_s", 0.0)),
+    }
+
+
 def wall_time_s(series: dict[str, Any]) -> float | None:
     """Wall-clock seconds from the supervisor entering ``running`` to its final state, from the
     supervisor's own publish times of the two states in the bag (the same wall clock in both
@@ -446,6 +459,9 @@ def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
     fidelity = fidelity_summary(node_values.get(names.MODEL, {}))
     if fidelity is not None:  # the model stage's own estimate (sim_core.run.fidelity)
         summary["fidelity"] = judged(fidelity, str(run.state))
+    inputs = model_inputs(node_values.get(names.MODEL, {}))
+    if inputs is not None:
+        summary["model_inputs"] = inputs
     summary["test_time_s"] = summary.get("j_metrics_window_s")
     events = {
         "t0_ns": int(signals["stamp_ns"][0] - s_to_ns(float(signals["t_s"][0]))) if signals else 0,
@@ -525,6 +541,13 @@ def _cycle_lines(summary: dict[str, Any]) -> list[str]:
             f"{timing.get('caught_up_ticks', 0)} of them caught up after a late timer call, "
             f"{timing.get('late_ticks', 0)} timer calls late (> 1.5 T), "
             f"{timing.get('late_setpoints', 0)} ticks without the answer to the previous state"
+        )
+    inputs = summary.get("model_inputs")
+    if inputs and inputs["lost_ticks"]:
+        lines.append(
+            f"  model: {inputs['lost_ticks']} ticks without their balance wrench (stepped on "
+            f"interpolated input), the longest gap {1e3 * inputs['longest_gap_s']:.0f} ms, "
+            f"to t = {inputs['longest_gap_at_s']:.3f} s"
         )
     lateness = summary.get("tick_lateness")
     if lateness:

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from sim_core.hybrid.builder import LoopBuilder
-from sim_core.hybrid.model_stage import MAX_CATCH_UP
+from sim_core.hybrid.model_stage import MAX_CATCH_UP_S
 from sim_core.run_config import load_run_config
 
 
@@ -50,7 +50,13 @@ def test_lost_ticks_are_stepped_so_the_model_keeps_the_loops_time(compensated: b
 def test_a_gap_beyond_the_catch_up_bound_is_stepped_only_that_far() -> None:
     stage, period_s = _stage(False)
     wrench, measured = np.zeros(6), np.zeros((3, 2))
+    bound = round(MAX_CATCH_UP_S / period_s)
     stage.step(0.0, (wrench, measured))
-    stage.step((MAX_CATCH_UP + 51) * period_s, (wrench, measured))
-    assert stage.lost_ticks == MAX_CATCH_UP + 50
-    assert stage.kernel_steps == MAX_CATCH_UP + 2
+    stage.step(3 * period_s, (wrench, measured))  # two lost
+    stage.step((bound + 54) * period_s, (wrench, measured))
+    assert stage.lost_ticks == 2 + bound + 50
+    assert stage.kernel_steps == 3 + 2 + bound
+    assert stage.longest_gap_ticks == bound + 50
+    assert stage.longest_gap_at_s == pytest.approx((bound + 54) * period_s)
+    values = stage.values()
+    assert values["longest_gap_s"] == pytest.approx((bound + 50) * period_s)

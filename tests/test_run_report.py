@@ -80,6 +80,16 @@ def test_one_definition_of_a_cycle_throughout_the_summary() -> None:
     assert "2494 recorded, 9 missing from the bag" in text
     assert "2503 ticks, 9 of them caught up after a late timer call" in text, text
     assert "std" not in text, text
+    assert "model:" not in text  # no figures from the model: no line
+    # the model's own diagnostics (strings, as /diagnostics carries them) into the summary
+    inputs = run_report.model_inputs(
+        {"lost_ticks": "350", "longest_gap_s": "0.3", "longest_gap_at_s": "12.1"}
+    )
+    assert inputs == {"lost_ticks": 350, "longest_gap_s": 0.3, "longest_gap_at_s": 12.1}
+    assert run_report.model_inputs({"steps": "10"}) is None
+    text = run_report.format_summary({**summary, "model_inputs": inputs})
+    assert "model: 350 ticks without their balance wrench (stepped on interpolated input), " in text
+    assert "the longest gap 300 ms, to t = 12.100 s" in text, text
 
 
 def test_lockstep_timing_shows_wall_time_per_step() -> None:

@@ -18,9 +18,9 @@ Stage 3 of :mod:`sim_core.loop.tick` as the model node and the offline loop both
    too, before the tick that came after them: the model's time is the loop's, so a lost message
    does not slow the aircraft down against the wing. Their input is interpolated between the
    ticks on either side; the watchdog and the fidelity estimator see them as ticks not watched
-   (their histories stay on the loop's ticks). Counted in :attr:`ModelStage.lost_ticks`; a gap of
-   more than :data:`MAX_CATCH_UP` ticks is stepped only that far (the supervisor's liveness
-   watchdog faults a loop that stalls);
+   (their histories stay on the loop's ticks). Counted in :attr:`ModelStage.lost_ticks`, with
+   the longest gap and when it ended (the run's summary reports them); a gap longer than
+   :data:`MAX_CATCH_UP_S` is stepped only that far;
 6. the first fault is latched, in this precedence within a tick: a diverged model, a non-finite
    input, the platform out of sync, then the estimated error beyond the fault bound. The
    latched :attr:`fault` is what the node puts on ``/diagnostics`` (ERROR) and the offline loop
@@ -42,8 +42,10 @@ from sim_core.run.timebase import s_to_ns
 from sim_core.run.watchdog import DivergenceWatchdog
 
 SUBJECT = "model"
-MAX_CATCH_UP = 100
-"""Most lost ticks stepped before one that came (100 ms at 1 kHz)."""
+MAX_CATCH_UP_S = 1.0
+"""The longest gap stepped before the tick that came after it (the platform holds, a jerk-limited
+stop, after ``hold.setpoint_timeout_s``, 1 s by default, without setpoints: beyond that the loop
+is over anyway)."""
 
 
 class ModelStage:
@@ -77,6 +79,9 @@ class ModelStage:
         """Ticks whose input never came (item 5 of the module docstring)."""
         self.kernel_steps = 0
         """Steps of the model: :attr:`steps` and the lost ticks stepped."""
+        self.longest_gap_ticks = 0
+        self.longest_gap_at_s = 0.0
+        """The most ticks lost in a row, and the time of the tick that came after them."""
         self._last_t_s: float | None = None
         self._last_wrench = np.zeros(6)
         self._last_measured = motion()
@@ -91,7 +96,8 @@ class ModelStage:
         self.fault, self.latched_now = "", False
         self.counts = dict.fromkeys(self.counts, 0)
         self.steps = 0
-        self.lost_ticks = self.kernel_steps = 0
+        self.lost_ticks = self.kernel_steps = self.longest_gap_ticks = 0
+        self.longest_gap_at_s = 0.0
         self._last_t_s = None
 
     def command(self, verdict: str) -> None:
@@ -161,7 +167,9 @@ class ModelStage:
         tick's, unwatched (module docstring, item 5)."""
         self.lost_ticks += lost
         kernel, span = self.kernel, lost + 1
-        stepped = min(lost, MAX_CATCH_UP)
+        stepped = min(lost, round(MAX_CATCH_UP_S / self.period_s))
+        if lost > self.longest_gap_ticks:
+            self.longest_gap_ticks, self.longest_gap_at_s = lost, last_t_s + span * self.period_s
         self.kernel_steps += stepped
         for i in range(1, stepped + 1):
             t_i = last_t_s + i * self.period_s
@@ -184,7 +192,12 @@ class ModelStage:
     def values(self) -> dict[str, object]:
         """The ticks lost, the watchdog's figures (tracking indicator, RMS error, energy lag per
         axis) and the fidelity estimates."""
-        values: dict[str, object] = {"lost_ticks": self.lost_ticks, **self.watchdog.values()}
+        values: dict[str, object] = {
+            "lost_ticks": self.lost_ticks,
+            "longest_gap_s": self.longest_gap_ticks * self.period_s,
+            "longest_gap_at_s": self.longest_gap_at_s,
+            **self.watchdog.values(),
+        }
         if self.fidelity is not None:
             values.update(self.fidelity.values())
         return values
