@@ -12,9 +12,11 @@ Needs root, ``ip`` (iproute2) and, for firewall rules, ``nft`` (nftables).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 
@@ -27,7 +29,13 @@ def run(
     )
 
 
-DEBIAN_PACKAGES = {"ip": "iproute2", "nft": "nftables"}
+DEBIAN_PACKAGES = {
+    "ip": "iproute2",
+    "nft": "nftables",
+    "wg": "wireguard-tools",
+    "wg-quick": "wireguard-tools",
+    "wireguard-go": "wireguard-go",
+}
 """The Debian package of each command the namespace tests need."""
 
 
@@ -133,6 +141,11 @@ class Hosts:
         run("ip", "netns", "exec", self.namespaces[index], "nft", "-f", "-", stdin=rules)
 
     def close(self) -> None:
+        for namespace in self.created:  # what still runs in it (a userspace WireGuard) first
+            pids = run("ip", "netns", "pids", namespace, check=False).stdout.split()
+            for pid in pids:
+                with contextlib.suppress(ProcessLookupError, ValueError):
+                    os.kill(int(pid), signal.SIGKILL)
         for namespace in self.created:  # deleting a namespace deletes its ends of the links
             run("ip", "netns", "del", namespace, check=False)
         self.created = []

@@ -26,6 +26,7 @@ import signal
 import subprocess
 import sys
 import threading
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +41,8 @@ from tests.test_security import _intruder_samples, _launcher_env, _stop
 pytestmark = pytest.mark.ros
 
 DURATION_S = 0.3
+TUNNEL = "hybrid0"
+TUNNEL_SUBNET = "10.201.0.0/24"
 REMOTE = (names.MODEL, names.SETPOINT)
 CLI = [sys.executable, "-m", "ros_nodes.cli.main"]
 
@@ -49,13 +52,48 @@ def _cli_in(namespace: str, *args: str) -> str:
     return done.stdout
 
 
-def _host_a_environment(hosts: netns.Hosts, domain_id: int, tmp_path: Path) -> dict[str, str]:
+@dataclass(frozen=True)
+class Link:
+    """How hosts A (0) and B (1) reach each other: per host, the peer's address and its own
+    interface (the bridge's, or the WireGuard tunnel's)."""
+
+    peer: tuple[str, str]
+    interface: tuple[str, str]
+
+
+def _plain(hosts: netns.Hosts) -> Link:
+    return Link((hosts.addresses[1], hosts.addresses[0]), (hosts.links[0], hosts.links[1]))
+
+
+def _tunnel(hosts: netns.Hosts, tmp_path: Path) -> Link:
+    """A WireGuard link between A and B, configured by ``net wireguard``, brought up with
+    wg-quick (userspace wireguard-go; each host its own /var/run/wireguard)."""
+    out = tmp_path / "wireguard"
+    netns.run(
+        *CLI,
+        *("net", "wireguard", "--out", str(out), "--interface", TUNNEL),
+        *("--host", f"a={hosts.addresses[0]}", "--host", f"b={hosts.addresses[1]}"),
+        *("--subnet", TUNNEL_SUBNET),
+    )
+    for index, name in ((0, "a"), (1, "b")):
+        up = (
+            "mkdir -p /var/run/wireguard && mount -t tmpfs tmpfs /var/run/wireguard && "
+            f"WG_QUICK_USERSPACE_IMPLEMENTATION=wireguard-go wg-quick up {out / name / TUNNEL}.conf"
+        )
+        netns.run("ip", "netns", "exec", hosts.namespaces[index], "sh", "-c", up)
+    first = TUNNEL_SUBNET.rsplit(".", 1)[0]
+    return Link((f"{first}.2", f"{first}.1"), (TUNNEL, TUNNEL))
+
+
+def _host_a_environment(
+    hosts: netns.Hosts, link: Link, domain_id: int, tmp_path: Path
+) -> dict[str, str]:
     """The environment ``net profile --out`` prints, evaluated in host A."""
     profile = tmp_path / "host_a_profile.xml"
     printed = _cli_in(
         hosts.namespaces[0],
-        *("net", "profile", "--peers", hosts.addresses[1]),
-        *("--interface", hosts.links[0], "--out", str(profile)),
+        *("net", "profile", "--peers", link.peer[0]),
+        *("--interface", link.interface[0], "--out", str(profile)),
     )
     env = launcher.node_environment(domain_id)
     for line in printed.splitlines():
@@ -65,13 +103,31 @@ def _host_a_environment(hosts: netns.Hosts, domain_id: int, tmp_path: Path) -> d
     return env
 
 
-def _rules(hosts: netns.Hosts, index: int, peer: int, domain_id: int) -> str:
+def _rules(link: Link, index: int, domain_id: int) -> str:
     done = netns.run(
         *CLI,
-        *("net", "rules", "--peers", hosts.addresses[peer]),
-        *("--interface", hosts.links[index], "--domain-id", str(domain_id)),
+        *("net", "rules", "--peers", link.peer[index]),
+        *("--interface", link.interface[index], "--domain-id", str(domain_id)),
     )
     return done.stdout
+
+
+def _forge(hosts: netns.Hosts, index: int, as_index: int) -> None:
+    """Host ``index`` sends everything to host A as host ``as_index`` (one SNAT rule), and
+    reaches A's tunnel subnet through A's link address."""
+    forged = f"""table ip forge {{
+  chain postrouting {{
+    type nat hook postrouting priority srcnat; policy accept;
+    ip daddr {hosts.addresses[0]} snat to {hosts.addresses[as_index]}
+    ip daddr {TUNNEL_SUBNET} snat to {hosts.addresses[as_index]}
+  }}
+}}
+"""
+    hosts.firewall(index, forged)
+    netns.run(
+        "ip", "-n", hosts.namespaces[index], "route", "add", TUNNEL_SUBNET,
+        "via", hosts.addresses[0],
+    )  # fmt: skip
 
 
 @pytest.mark.parametrize("firewall", [True, False], ids=["firewall", "no_firewall"])
@@ -80,6 +136,50 @@ def test_third_host_cannot_reach_a_distributed_run(tmp_path: Path, firewall: boo
     if reason is not None:
         pytest.skip(reason)
     hosts = netns.Hosts(3, 253, "htd")
+    outcome = _distributed_run(tmp_path, hosts, firewall=firewall, tunnel=False)
+    output, _, reached, behind_reached, _ = outcome
+    if not firewall:  # the link alone lets C in, and A's other interface lets D in
+        assert reached["estop_ready"] or reached["states"], (reached, output)
+        assert behind_reached["matched_subscribers"] > 0, behind_reached  # A's model reads it
+        return
+    _check_run(tmp_path, outcome)
+
+
+@pytest.mark.parametrize("tunnel", [True, False], ids=["wireguard", "plain_link"])
+def test_a_host_that_forges_the_peers_address_reaches_nothing_over_the_tunnel(
+    tmp_path: Path, tunnel: bool
+) -> None:
+    """C sends as B (SNAT): on the plain link with the rules it passes them, which is why the
+    link needs authentication; over WireGuard (``net wireguard``, rules on the tunnel) it
+    reaches nothing and the run ends done."""
+    reason = netns.unavailable("nft", "wg", "wg-quick", "wireguard-go")
+    if reason is not None:
+        pytest.skip(reason)
+    hosts = netns.Hosts(3, 251, "htw")
+    outcome = _distributed_run(tmp_path, hosts, firewall=True, tunnel=tunnel, forge=True)
+    output, _, reached, _, _ = outcome
+    if not tunnel:  # the rules judge by the source address: the forged one passes, into A
+        assert reached.get("matched_subscribers", 0) > 0, (reached, output)
+        return
+    _check_run(tmp_path, outcome)
+
+
+def _check_run(tmp_path: Path, outcome: tuple[str, int, Any, Any, Path]) -> None:
+    output, code, reached, behind_reached, bag = outcome
+    assert behind_reached.get("matched_subscribers", 0) == 0, behind_reached
+    assert behind_reached["states"] == [] and not behind_reached["estop_ready"], behind_reached
+    assert code == 0, output[-3000:] + (tmp_path / "host_a.log").read_text()
+    _check_untouched(latest_run(bag), reached)
+    host_a = json.loads((tmp_path / "host_a_exit.json").read_text())
+    assert host_a == 0, (tmp_path / "host_a.log").read_text()
+
+
+def _distributed_run(
+    tmp_path: Path, hosts: netns.Hosts, *, firewall: bool, tunnel: bool, forge: bool = False
+) -> tuple[str, int, dict[str, Any], dict[str, Any], Path]:
+    """A on the bridge with D behind it, B the peer, C the intruder (forging B's address if
+    ``forge``); the run over the plain link or the tunnel. Returns the launcher's output and
+    exit code, what C and D reached, and the bag directory."""
     lease = launcher.reserve_domain_id(None, *TEST_DOMAINS)
     domain_id = lease.domain_id
     lease.release()  # the launcher on B locks it again; held only to pick a free one
@@ -89,14 +189,17 @@ def test_third_host_cannot_reach_a_distributed_run(tmp_path: Path, firewall: boo
     try:
         hosts.build()
         behind = hosts.add_behind(0)
+        link = _tunnel(hosts, tmp_path) if tunnel else _plain(hosts)
         if firewall:  # before any node: nothing of C ever gets in
-            hosts.firewall(0, _rules(hosts, 0, 1, domain_id))
-            hosts.firewall(1, _rules(hosts, 1, 0, domain_id))
-        processes = _start_hosts_a_and_c(hosts, domain_id, tmp_path, bag)
+            hosts.firewall(0, _rules(link, 0, domain_id))
+            hosts.firewall(1, _rules(link, 1, domain_id))
+        if forge:
+            _forge(hosts, 2, 1)
+        processes = _start_hosts_a_and_c(hosts, link, domain_id, tmp_path, bag)
         processes.append(_intruder(behind[0], hosts.addresses[0], domain_id, tmp_path, "d"))
         run_args = ["run", "feedback", "--clock", "lockstep", "--duration", str(DURATION_S)]
         run_args += ["--out", str(bag), "--domain-id", str(domain_id)]
-        run_args += ["--peers", hosts.addresses[0], "--interface", hosts.links[1]]
+        run_args += ["--peers", link.peer[1], "--interface", link.interface[1]]
         run_args += ["--remote-nodes", ",".join(REMOTE)]
         run = subprocess.Popen(
             netns.host_command(hosts.namespaces[1], [*CLI, *run_args]),
@@ -115,21 +218,14 @@ def test_third_host_cannot_reach_a_distributed_run(tmp_path: Path, firewall: boo
             run.kill()
             run.wait(timeout=10)
         hosts.close()
+    (tmp_path / "host_a_exit.json").write_text(json.dumps(processes[0].returncode))
     reached = json.loads((tmp_path / "intruder.json").read_text())
     behind_reached = json.loads((tmp_path / "intruder_d.json").read_text())
-    if not firewall:  # the link alone lets C in, and A's other interface lets D in
-        assert reached["estop_ready"] or reached["states"], (reached, output)
-        assert behind_reached["matched_subscribers"] > 0, behind_reached  # A's model reads it
-        return
-    assert behind_reached.get("matched_subscribers", 0) == 0, behind_reached
-    assert behind_reached["states"] == [] and not behind_reached["estop_ready"], behind_reached
-    assert run.returncode == 0, output[-3000:] + (tmp_path / "host_a.log").read_text()
-    _check_untouched(latest_run(bag), reached)
-    assert processes[0].returncode == 0, (tmp_path / "host_a.log").read_text()
+    return output, run.returncode, reached, behind_reached, bag
 
 
 def _start_hosts_a_and_c(
-    hosts: netns.Hosts, domain_id: int, tmp_path: Path, bag: Path
+    hosts: netns.Hosts, link: Link, domain_id: int, tmp_path: Path, bag: Path
 ) -> list[Any]:
     """Host A's two nodes (by hand, with ``net profile``) and host C's intruder."""
     params = tmp_path / "params.yaml"
@@ -137,9 +233,9 @@ def _start_hosts_a_and_c(
     params.write_text(yaml.safe_dump(launcher.run_params(options, bag, DURATION_S)))
     host_a = [sys.executable, "-m", "tests.test_distributed_peers", "--host", str(params)]
     host_a += [str(tmp_path), *REMOTE]
-    env_a = _host_a_environment(hosts, domain_id, tmp_path)
+    env_a = _host_a_environment(hosts, link, domain_id, tmp_path)
     processes = [_popen(hosts.namespaces[0], host_a, env_a, tmp_path / "host_a.log")]
-    peers = f"{hosts.addresses[0]};{hosts.addresses[1]}"
+    peers = f"{hosts.addresses[0]};{hosts.addresses[1]};{link.peer[1]}"
     processes.append(_intruder(hosts.namespaces[2], peers, domain_id, tmp_path, ""))
     return processes
 

@@ -1,8 +1,10 @@
-"""``hybrid-tunnel net profile|rules``: the DDS transport profile and the host firewall rules.
+"""``hybrid-tunnel net profile|rules|wireguard``: transport profile, firewall rules, tunnel.
 
 ``net profile`` prints (or writes) the Fast DDS XML profile the launcher gives its nodes, for
 nodes started by hand (``ros2 run``, another host of a distributed run); ``net rules`` prints the
-nftables rule set that admits only the named peers to a distributed run's DDS ports.
+nftables rule set that admits only the named peers to a distributed run's DDS ports;
+``net wireguard`` writes the WireGuard configuration of an authenticated peer link
+(:mod:`ros_nodes.launcher.wireguard`).
 """
 
 from __future__ import annotations
@@ -63,6 +65,35 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--domain-id", type=int, required=True, metavar="N", help="the run's ROS_DOMAIN_ID"
     )
     rules.set_defaults(handler=handle_rules)
+    tunnel = commands.add_parser(
+        "wireguard",
+        help="write the WireGuard configuration of an authenticated link between the hosts of a "
+        "distributed run (keys generated with wg), one directory per host",
+        description="Write, for each --host NAME=ADDRESS, DIR/NAME/INTERFACE.conf (wg-quick "
+        "format, mode 0600: it holds the host's private key) with a tunnel address per host in "
+        "--subnet, and print what to run on each host: bring the tunnel up (wg-quick; with "
+        "WG_QUICK_USERSPACE_IMPLEMENTATION=wireguard-go where the kernel has no WireGuard), run "
+        "with --peers set to the other hosts' tunnel addresses and --interface INTERFACE, and "
+        "apply 'net rules' for that interface. Every datagram on the tunnel is authenticated by "
+        "the sender's key, so a host on the link that forges a peer's address reaches nothing.",
+    )
+    tunnel.add_argument(
+        "--host",
+        action="append",
+        required=True,
+        metavar="NAME=ADDRESS",
+        help="a host of the run and the address the others reach it at (two or more)",
+    )
+    tunnel.add_argument("--out", type=Path, required=True, metavar="DIR")
+    tunnel.add_argument(
+        "--subnet", default="10.201.0.0/24", help="the tunnel's addresses (default 10.201.0.0/24)"
+    )
+    tunnel.add_argument("--port", type=int, default=51820, help="WireGuard's UDP port")
+    tunnel.add_argument(
+        "--interface", default="hybrid0", help="the tunnel interface's name (default hybrid0)"
+    )
+    tunnel.add_argument("--domain-id", type=int, default=42, metavar="N", help="for the printout")
+    tunnel.set_defaults(handler=handle_wireguard)
 
 
 def handle_profile(args: argparse.Namespace) -> int:
@@ -78,6 +109,17 @@ def handle_profile(args: argparse.Namespace) -> int:
     print("export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST")
     if network.distributed:
         print(f"export ROS_STATIC_PEERS='{';'.join(network.peers)}'")
+    return 0
+
+
+def handle_wireguard(args: argparse.Namespace) -> int:
+    from ros_nodes.launcher import wireguard
+
+    hosts = wireguard.parse_hosts(args.host)
+    link = wireguard.plan(hosts, args.subnet, args.port, args.interface)
+    for path in wireguard.write(link, args.out):
+        print(f"wrote {path}")
+    print(wireguard.instructions(link, args.out, args.domain_id), end="")
     return 0
 
 
