@@ -1,7 +1,8 @@
 """The confinement is checked before a run arms: a DDS socket bound beyond loopback refuses it.
 
-The socket reader is checked against processes that bind what the test chooses (a wildcard, a
-loopback, an IPv6 wildcard, a port outside the domain's); the launcher against a run whose
+The socket reader is checked against processes that bind what the test chooses (the wildcard,
+loopback, IPv6, a participant's port pair, a port bound twice, a lone port of the ephemeral
+range as the rmw's send sockets take them); the launcher against a run whose
 transport profile is broken on purpose (its UDP transport without the address list, so Fast DDS
 binds the domain's ports on 0.0.0.0: the hole a reordered or changed profile would open).
 """
@@ -23,16 +24,25 @@ from tests.ros_harness import TEST_DOMAINS
 REPO = Path(__file__).resolve().parent.parent
 
 
-def _holder(family: int, kind: int, address: str, port: int) -> subprocess.Popen[str]:
-    """A process holding one socket bound to (address, port), listening if TCP."""
+def _holder(sockets_to_bind: list[tuple[int, int, str, int]]) -> subprocess.Popen[str]:
+    """A process holding sockets bound to (family, kind, address, port) (TCP ones listening,
+    every one with SO_REUSEADDR, so a port may be bound on loopback and wider); it prints the
+    ports it got."""
+    plain = [
+        (int(family), int(kind), address, port) for family, kind, address, port in sockets_to_bind
+    ]
     script = textwrap.dedent(
         f"""
         import socket, sys
-        s = socket.socket({family}, {kind})
-        s.bind(({address!r}, {port}))
-        if {kind} == socket.SOCK_STREAM:
-            s.listen()
-        print(s.getsockname()[1], flush=True)
+        held = []
+        for family, kind, address, port in {plain!r}:
+            s = socket.socket(family, kind)
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            s.bind((address, port))
+            if kind == socket.SOCK_STREAM:
+                s.listen()
+            held.append(s)
+        print(" ".join(str(s.getsockname()[1]) for s in held), flush=True)
         sys.stdin.read()
         """
     )
@@ -41,52 +51,66 @@ def _holder(family: int, kind: int, address: str, port: int) -> subprocess.Popen
     )
 
 
-@pytest.mark.parametrize(
-    ("family", "kind", "address", "in_range", "found"),
-    [
-        (socket.AF_INET, socket.SOCK_DGRAM, "0.0.0.0", True, "UDP 0.0.0.0"),
-        (socket.AF_INET, socket.SOCK_DGRAM, "127.0.0.1", True, ""),
-        (socket.AF_INET6, socket.SOCK_DGRAM, "::", True, "UDP [::]"),
-        (socket.AF_INET6, socket.SOCK_STREAM, "::", True, "TCP [::]"),
-        (socket.AF_INET, socket.SOCK_STREAM, "127.0.0.1", True, ""),
-        (socket.AF_INET, socket.SOCK_DGRAM, "0.0.0.0", False, ""),  # a send socket's port
-    ],
-)
-def test_a_socket_on_a_domain_port_beyond_loopback_is_exposed(
-    family, kind, address, in_range, found
-):
-    domain = TEST_DOMAINS[0] + 7
-    first, last = firewall.domain_ports(domain)
-    port = first + 123 if in_range else 0  # 0: an ephemeral port, outside every DDS range
-    holder = _holder(family, kind, address, port)
+def _exposed(binds: list[tuple[int, int, str, int]], allowed: tuple[str, ...] = ()):
+    holder = _holder(binds)
     try:
         assert holder.stdout is not None
-        bound = int(holder.stdout.readline())
-        result = sockets.exposed({"node": holder.pid}, [(first, last)], ())
+        assert holder.stdout.readline().strip(), "the holder bound nothing"
+        block = firewall.domain_ports(DOMAIN)
+        found = sockets.exposed({"node": holder.pid}, block, [(7000, 7399)], allowed)
+        return sorted(str(entry.socket) for entry in found), holder.pid
     finally:
         assert holder.stdin is not None
         holder.stdin.close()
         holder.wait(timeout=30)
-    if found:
-        assert [str(entry) for entry in result] == [f"node (pid {holder.pid}) {found}:{bound}"]
-    else:
-        assert result == [], result
+
+
+DOMAIN = TEST_DOMAINS[0] + 7
+UDP = (socket.AF_INET, socket.SOCK_DGRAM)
+UDP6 = (socket.AF_INET6, socket.SOCK_DGRAM)
+TCP6 = (socket.AF_INET6, socket.SOCK_STREAM)
+FIRST = firewall.domain_ports(DOMAIN)[0]
+P = FIRST + 10 + 2 * 3  # participant 3's discovery port; P + 1 its user port
+
+
+@pytest.mark.parametrize(
+    ("binds", "expected"),
+    [
+        # a transport without the address list: a participant's pair on the wildcard
+        (
+            [(*UDP, "0.0.0.0", P), (*UDP, "0.0.0.0", P + 1)],
+            [f"UDP 0.0.0.0:{P}", f"UDP 0.0.0.0:{P + 1}"],
+        ),
+        ([(*UDP6, "::", P), (*UDP6, "::", P + 1)], [f"UDP [::]:{P}", f"UDP [::]:{P + 1}"]),
+        # the profile's: the pair on loopback only
+        ([(*UDP, "127.0.0.1", P), (*UDP, "127.0.0.1", P + 1)], []),
+        # the same receiving port bound wider too (SO_REUSEADDR)
+        ([(*UDP, "127.0.0.1", P), (*UDP, "0.0.0.0", P)], [f"UDP 0.0.0.0:{P}"]),
+        # the two multicast ports (a multicast listener), and a unique-flow port, beyond loopback
+        (
+            [(*UDP, "0.0.0.0", FIRST), (*UDP, "0.0.0.0", FIRST + 1)],
+            [f"UDP 0.0.0.0:{FIRST}", f"UDP 0.0.0.0:{FIRST + 1}"],
+        ),
+        ([(*UDP, "0.0.0.0", 7123)], ["UDP 0.0.0.0:7123"]),
+        ([(*TCP6, "::", 7124)], ["TCP [::]:7124"]),
+        # a send-only socket that took a port of the block from the ephemeral range: alone
+        ([(*UDP, "0.0.0.0", P)], []),
+        ([(*UDP, "0.0.0.0", FIRST)], []),
+        ([(*UDP, "0.0.0.0", P), (*UDP, "127.0.0.2", P + 1)], []),  # not one address
+        ([(*UDP, "0.0.0.0", 0)], []),
+    ],
+)
+def test_a_receiving_dds_socket_beyond_loopback_is_exposed(binds, expected):
+    found, _ = _exposed(binds)
+    assert found == expected
 
 
 def test_the_peer_address_is_allowed_in_a_distributed_run():
-    domain = TEST_DOMAINS[0] + 8
-    first, last = firewall.domain_ports(domain)
-    holder = _holder(socket.AF_INET, socket.SOCK_DGRAM, "0.0.0.0", first + 5)
-    try:
-        assert holder.stdout is not None
-        holder.stdout.readline()
-        assert sockets.exposed({"n": holder.pid}, [(first, last)], ("0.0.0.0",)) == []
-        assert sockets.exposed({"n": holder.pid}, [(first, last)], ("10.0.0.1",))
-    finally:
-        assert holder.stdin is not None
-        holder.stdin.close()
-        holder.wait(timeout=30)
-    assert sockets.bound_sockets(holder.pid) == []  # gone: nothing, no error
+    binds = [(*UDP, "0.0.0.0", P), (*UDP, "0.0.0.0", P + 1)]
+    assert _exposed(binds, ("0.0.0.0",))[0] == []
+    assert len(_exposed(binds, ("10.0.0.1",))[0]) == 2
+    _, pid = _exposed([(*UDP, "127.0.0.1", 0)])
+    assert sockets.bound_sockets(pid) == []  # gone: nothing, no error
 
 
 HOLE = """

@@ -218,8 +218,8 @@ class Launch:
         transport refuses to arm otherwise; the rmw's own (``--transport rmw``) says what is
         reachable."""
         nodes = {process.name: process.popen.pid for process in self.processes}
-        ports = (firewall.UNIQUE_FLOW_PORTS, firewall.domain_ports(domain_id))
-        found = sockets.exposed(nodes, ports, self.network.addresses())
+        block, fixed = firewall.domain_ports(domain_id), (firewall.UNIQUE_FLOW_PORTS,)
+        found = sockets.exposed(nodes, block, fixed, self.network.addresses())
         if not found:
             return
         listed = "; ".join(str(entry) for entry in found)

@@ -6,11 +6,19 @@ bind them before the rmw's own, which then fail with ``EADDRINUSE``. A change of
 order, ``SO_REUSEADDR`` or a multicast listener would reopen the hole silently. So before it
 arms, the launcher looks: every socket a node process holds (its ``/proc/PID/fd`` links) is
 matched against its network namespace's tables (``/proc/PID/net/udp``, ``udp6``, ``tcp``,
-``tcp6``), and a UDP socket, or a listening TCP one, on one of the domain's ports and bound to
-any other address (the wildcard ``0.0.0.0`` or ``::`` included) is :func:`exposed`; the ports
-are the domain's block and Fast DDS's unique-flow ports (the ranges the firewall rules of
-:mod:`ros_nodes.launcher.firewall` filter). Send-only sockets on ephemeral ports lie outside
-them, and Fast DDS never reads those.
+``tcp6``), and a receiving DDS socket bound to any other address than loopback and the allowed
+ones (the wildcard ``0.0.0.0`` or ``::`` included) is :func:`exposed`:
+
+- any socket on a unique-flow port (7000-7399, below every ephemeral port);
+- in the domain's block (``7400 + 250 d`` on), a socket on a port the node also holds on
+  loopback (the same receiving port bound wider, as ``SO_REUSEADDR`` would), or one of a pair
+  of ports bound together on one address, offsets ``2 k`` and ``2 k + 1``: a participant's
+  discovery and user unicast ports (``10 + 2 p``, ``11 + 2 p``) or the two multicast ports
+  (0, 1), what a transport without the address list, or a multicast listener, binds.
+
+The blocks of domains above 101 lie in Linux's ephemeral port range (32768-60999), where the
+rmw's send-only sockets take a port at random: one such port alone, which Fast DDS never reads,
+is not a receiving socket.
 """
 
 from __future__ import annotations
@@ -90,16 +98,31 @@ class Exposed:
 
 
 def exposed(
-    processes: Mapping[str, int], ports: Iterable[tuple[int, int]], allowed: Iterable[str]
+    processes: Mapping[str, int],
+    block: tuple[int, int],
+    fixed: Iterable[tuple[int, int]],
+    allowed: Iterable[str],
 ) -> list[Exposed]:
-    """The sockets of ``processes`` (node name -> pid) on a port in one of the ``ports``
-    ranges (first, last; inclusive) bound to an address outside loopback and ``allowed``."""
+    """The receiving DDS sockets of ``processes`` (node name -> pid) bound to an address outside
+    loopback and ``allowed`` (module docstring): on a port of the ``fixed`` ranges, or in the
+    domain's ``block`` (first, last; inclusive)."""
     addresses = LOOPBACK | set(allowed)
-    ranges = list(ports)
-    return [
-        Exposed(node, pid, socket)
-        for node, pid in processes.items()
-        for socket in bound_sockets(pid)
-        if any(first <= socket.port <= last for first, last in ranges)
-        and socket.address not in addresses
-    ]
+    ranges = list(fixed)
+    first, last = block
+    found = []
+    for node, pid in processes.items():
+        sockets = bound_sockets(pid)
+        looped = {s.port for s in sockets if s.address in LOOPBACK and s.protocol.startswith("udp")}
+        bound = {(s.protocol, s.address, s.port) for s in sockets}
+        for socket in sockets:
+            if socket.address in addresses:
+                continue
+            if any(low <= socket.port <= high for low, high in ranges):
+                found.append(Exposed(node, pid, socket))
+                continue
+            if not first <= socket.port <= last:
+                continue
+            partner = socket.port + 1 if (socket.port - first) % 2 == 0 else socket.port - 1
+            if socket.port in looped or (socket.protocol, socket.address, partner) in bound:
+                found.append(Exposed(node, pid, socket))
+    return found
