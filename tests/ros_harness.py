@@ -195,11 +195,16 @@ def run_cli(
     )
 
 
-def start_cli(args: list[str]) -> subprocess.Popen[str]:
-    """Start ``hybrid-tunnel ARGS`` as a process, stdout piped line-buffered."""
+def start_cli(args: list[str], *, sigint_ignored: bool = False) -> subprocess.Popen[str]:
+    """Start ``hybrid-tunnel ARGS`` as a process, stdout piped line-buffered; with
+    ``sigint_ignored`` born with SIGINT ignored, as a shell starts a command in the background
+    (``cmd &``): what the launcher must handle itself."""
     env = _cli_env()
+    command = [sys.executable, "-m", "ros_nodes.cli.main", *args]
+    if sigint_ignored:  # the disposition survives exec: the shell's `trap '' INT`
+        command = ["sh", "-c", 'trap "" INT; exec "$@"', "sh", *command]
     return subprocess.Popen(
-        [sys.executable, "-m", "ros_nodes.cli.main", *args],
+        command,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,

@@ -104,6 +104,8 @@ class ConsoleRun:
         clock: str = "lockstep",
         config: Path | None = None,
         linger_s: float = 0.0,
+        *,
+        sigint_ignored: bool = False,
     ) -> None:
         self.out = tmp_path / "runs"
         self.duration_s = duration_s
@@ -124,7 +126,8 @@ class ConsoleRun:
                 "0",
                 "--console-linger",
                 str(linger_s),
-            ]
+            ],
+            sigint_ignored=sigint_ignored,
         )
         _STARTED.append(self.process)
         self.lines: queue.Queue[str] = queue.Queue()
@@ -367,7 +370,10 @@ def test_a_realtime_run_draws_live_curves_on_its_own_time_axis(chromium, tmp_pat
     from playwright.sync_api import sync_playwright
 
     duration_s = 3.0
-    run = ConsoleRun(tmp_path, duration_s=duration_s, clock="realtime", linger_s=120.0)
+    # started as `cmd &` would be (SIGINT ignored from birth): the linger still ends on SIGINT
+    run = ConsoleRun(
+        tmp_path, duration_s=duration_s, clock="realtime", linger_s=120.0, sigint_ignored=True
+    )
     with sync_playwright() as playwright:
         browser = _launch(playwright, chromium)
         try:
@@ -410,7 +416,7 @@ def test_a_realtime_run_draws_live_curves_on_its_own_time_axis(chromium, tmp_pat
         finally:
             browser.close()
     run.process.send_signal(signal.SIGINT)  # the console lingers until Ctrl-C
-    assert run.finish() == 0, "".join(run.output)
+    assert run.finish(timeout_s=30.0) == 0, "".join(run.output)  # not the 120 s linger
     assert json.loads(detail)["final_state"] == "done"
     assert width <= 1400, f"the page is {width} px wide in a 1400 px window"
     assert states[-1] == "done", states

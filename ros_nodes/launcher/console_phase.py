@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import signal
 import socket
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -255,7 +257,10 @@ def relayed(run: Launch) -> None:
 
 
 def linger(run: Launch) -> None:
-    """After the report: keep serving the page until Ctrl-C or ``linger_s``, then stop it."""
+    """After the report: keep serving the page until Ctrl-C (SIGINT or SIGTERM) or ``linger_s``,
+    then stop it. The signals are caught here whatever this process inherited: a launcher
+    started in the background by a shell ignores SIGINT from birth, and ``kill -INT`` must
+    still end the linger."""
 
     if run.console is None:
         return
@@ -263,11 +268,17 @@ def linger(run: Launch) -> None:
     if run.console.returncode is None and linger_s != 0:
         run.say(f"console still at {run.console_url} (Ctrl-C to close)")
         end = time.monotonic() + (linger_s if linger_s is not None else math.inf)
+        stop = threading.Event()
+        previous = {
+            sig: signal.signal(sig, lambda signum, frame: stop.set())
+            for sig in (signal.SIGINT, signal.SIGTERM)
+        }
         try:
-            while time.monotonic() < end and not run.interrupted:
+            while time.monotonic() < end and not (stop.is_set() or run.interrupted):
                 if report_exit(run, "after the run"):
                     break
-                time.sleep(0.2)  # nothing to spin: only waiting for the operator's Ctrl-C
-        except KeyboardInterrupt:
-            pass
+                stop.wait(0.2)  # nothing to spin: only waiting for the operator's Ctrl-C
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
     stop_nodes([run.console])
