@@ -10,7 +10,14 @@ calls ``/supervisor/estop``. Printed per clock: how many runs ended ``estopped``
 6, how many reasons named the caller, and the time from the call to the run's end (the
 supervisor's published state), with any other ending and its reason.
 
+With ``--remote`` the run is in one network namespace and the caller in another, joined by the
+WireGuard link ``net wireguard`` configures (userspace wireguard-go), the rules of ``net rules``
+applied on both sides, the run with ``--peers``/``--interface hybrid0`` and the caller with the
+profile of ``net profile --peers ... --interface hybrid0``: a remote caller over the
+authenticated link.
+
     .venv/bin/python benchmarks/estop_series.py --runs 10 --busy 2 --clock realtime,lockstep
+    .venv/bin/python benchmarks/estop_series.py --runs 10 --busy 2 --remote   # over WireGuard
 
 No assertions: it prints figures (the e-stop path is tested in ``tests/test_security.py`` and
 ``tests/test_console_browser.py``).
@@ -26,12 +33,16 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
-from msgs_py import topics
-from ros_nodes import run_report
-
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from msgs_py import topics  # noqa: E402
+from ros_nodes import run_report  # noqa: E402
+from tests import netns  # noqa: E402
+
 CLI = (sys.executable, "-m", "ros_nodes.cli.main")
 BUSY_LOOP = "while True:\n    pass\n"
 
@@ -67,10 +78,43 @@ print(f"CALLED {called:.6f} ANSWER {bool(result and result.success)}", flush=Tru
 """
 
 
-def one_run(k: int, clock: str, work: Path) -> dict[str, object]:
+@dataclass(frozen=True)
+class Where:
+    """Where the run and the caller are: this machine (``rig``/``caller`` empty), or the rig in
+    network namespace ``rig`` and the caller in ``caller``, over the WireGuard link between them
+    (``--peers``/``--interface`` of each side, the rules of ``net rules`` applied)."""
+
+    rig: str = ""
+    caller: str = ""
+    rig_peer: str = ""
+    caller_peer: str = ""
+    interface: str = ""
+    domain: str = ""
+
+    def in_rig(self, command: list[str]) -> list[str]:
+        return netns.host_command(self.rig, command) if self.rig else command
+
+    def in_caller(self, command: list[str]) -> list[str]:
+        return netns.host_command(self.caller, command) if self.caller else command
+
+    def run_args(self) -> list[str]:
+        if not self.rig:
+            return []
+        return ["--peers", self.rig_peer, "--interface", self.interface, "--domain-id", self.domain]
+
+    def profile_args(self) -> list[str]:
+        return ["--peers", self.caller_peer, "--interface", self.interface] if self.rig else []
+
+
+def one_run(k: int, clock: str, work: Path, where: Where) -> dict[str, object]:
     out = work / f"run{k}_{clock}"
     run = subprocess.Popen(
-        [*CLI, "run", "feedback", "--clock", clock, "--duration", "60", "--out", str(out)],
+        where.in_rig(
+            [
+                *(*CLI, "run", "feedback", "--clock", clock, "--duration", "60"),
+                *("--out", str(out), *where.run_args()),
+            ]
+        ),
         cwd=REPO,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -86,8 +130,9 @@ def one_run(k: int, clock: str, work: Path) -> dict[str, object]:
         if line.startswith("running ("):
             break
     profile = work / f"profile{k}.xml"
+    net_profile = [*CLI, "net", "profile", "--out", str(profile), *where.profile_args()]
     printed = subprocess.run(
-        [*CLI, "net", "profile", "--out", str(profile)],
+        ["ip", "netns", "exec", where.caller, *net_profile] if where.caller else net_profile,
         cwd=REPO,
         capture_output=True,
         text=True,
@@ -99,7 +144,7 @@ def one_run(k: int, clock: str, work: Path) -> dict[str, object]:
         env[key] = value.strip("'")
     name = f"estop_caller_{k}"
     caller = subprocess.run(
-        [sys.executable, "-c", CALLER, name, clock],
+        where.in_caller([sys.executable, "-c", CALLER, name, clock]),
         cwd=REPO,
         env={**env, "PYTHONPATH": str(REPO)},
         capture_output=True,
@@ -137,15 +182,26 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=10)
     parser.add_argument("--busy", type=int, default=2, help="busy-loop processes beside the runs")
     parser.add_argument("--clock", default="realtime,lockstep", help="comma-separated clocks")
+    parser.add_argument(
+        "--remote",
+        action="store_true",
+        help="the caller on another host (a network namespace) over the WireGuard link of "
+        "`net wireguard`, the rules of `net rules` applied on both (needs root, ip, nft, wg, "
+        "wg-quick, wireguard-go)",
+    )
     args = parser.parse_args()
     busy = [subprocess.Popen([sys.executable, "-c", BUSY_LOOP]) for _ in range(args.busy)]
+    hosts = None
     try:
         with tempfile.TemporaryDirectory(prefix="estop_series_") as work:
+            where = Where()
+            if args.remote:
+                hosts, where = _remote(Path(work))
             for clock in args.clock.split(","):
                 results = []
                 for k in range(args.runs):
                     start = time.monotonic()
-                    result = one_run(k, clock, Path(work))
+                    result = one_run(k, clock, Path(work), where)
                     results.append(result)
                     print(
                         f"{clock} run {k + 1}/{args.runs}: exit {result['code']}, "
@@ -172,7 +228,40 @@ def main() -> int:
     finally:
         for process in busy:
             process.kill()
+        if hosts is not None:
+            hosts.close()
     return 0
+
+
+def _remote(work: Path) -> tuple[netns.Hosts, Where]:
+    reason = netns.unavailable("nft", "wg", "wg-quick", "wireguard-go")
+    if reason is not None:
+        raise SystemExit(f"--remote cannot run here: {reason}")
+    hosts = netns.Hosts(2, 248, "hte")
+    hosts.build()
+    rig, caller = hosts.wireguard(work / "wireguard", "10.203.0.0/24")
+    domain = "77"
+    for index, peer in ((0, caller), (1, rig)):
+        rules = subprocess.run(
+            [
+                *CLI,
+                "net",
+                "rules",
+                "--peers",
+                peer,
+                "--interface",
+                "hybrid0",
+                "--domain-id",
+                domain,
+            ],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        hosts.firewall(index, rules)
+    where = Where(hosts.namespaces[0], hosts.namespaces[1], caller, rig, "hybrid0", domain)
+    return hosts, where
 
 
 if __name__ == "__main__":

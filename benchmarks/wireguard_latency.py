@@ -71,24 +71,7 @@ def main() -> int:
     try:
         hosts.build()
         with tempfile.TemporaryDirectory(prefix="wg_latency_") as work:
-            out = Path(work)
-            subprocess.run(
-                [
-                    *(*CLI, "net", "wireguard", "--out", str(out), "--interface", "hybrid0"),
-                    *("--host", f"a={hosts.addresses[0]}", "--host", f"b={hosts.addresses[1]}"),
-                    *("--subnet", "10.202.0.0/24"),
-                ],
-                cwd=REPO,
-                check=True,
-                capture_output=True,
-            )
-            for index, name in ((0, "a"), (1, "b")):
-                up = (
-                    "mkdir -p /var/run/wireguard && mount -t tmpfs tmpfs /var/run/wireguard && "
-                    "WG_QUICK_USERSPACE_IMPLEMENTATION=wireguard-go wg-quick up "
-                    f"{out / name / 'hybrid0.conf'}"
-                )
-                netns.run("ip", "netns", "exec", hosts.namespaces[index], "sh", "-c", up)
+            _, tunnel_b = hosts.wireguard(Path(work), "10.202.0.0/24")
             echo = subprocess.Popen(
                 ["ip", "netns", "exec", hosts.namespaces[1], sys.executable, "-c", ECHO],
                 stdout=subprocess.PIPE,
@@ -97,7 +80,7 @@ def main() -> int:
             assert echo.stdout is not None
             echo.stdout.readline()
             results = {}
-            for label, address in (("plain link", hosts.addresses[1]), ("WireGuard", "10.202.0.2")):
+            for label, address in (("plain link", hosts.addresses[1]), ("WireGuard", tunnel_b)):
                 done = subprocess.run(
                     [
                         *("ip", "netns", "exec", hosts.namespaces[0], sys.executable, "-c"),

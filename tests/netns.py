@@ -13,12 +13,14 @@ Needs root, ``ip`` (iproute2) and, for firewall rules, ``nft`` (nftables).
 from __future__ import annotations
 
 import contextlib
+import ipaddress
 import json
 import os
 import shutil
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
 
 def run(
@@ -128,6 +130,23 @@ class Hosts:
         link_subnet = self.addresses[index].rsplit(".", 1)[0] + ".0/24"
         run("ip", "-n", namespace, "route", "add", link_subnet, "via", f"{subnet}.1")
         return namespace, f"{subnet}.2"
+
+    def wireguard(self, out: Path, subnet: str, interface: str = "hybrid0") -> tuple[str, str]:
+        """A WireGuard link between hosts 0 and 1 as ``hybrid-tunnel net wireguard`` configures
+        it, brought up with wg-quick and the userspace wireguard-go (each host its own
+        /var/run/wireguard); returns the two tunnel addresses."""
+        cli = [sys.executable, "-m", "ros_nodes.cli.main", "net", "wireguard", "--out", str(out)]
+        hosts = ["--host", f"a={self.addresses[0]}", "--host", f"b={self.addresses[1]}"]
+        run(*cli, *hosts, "--subnet", subnet, "--interface", interface)
+        for index, name in ((0, "a"), (1, "b")):
+            up = (
+                "mkdir -p /var/run/wireguard && mount -t tmpfs tmpfs /var/run/wireguard && "
+                "WG_QUICK_USERSPACE_IMPLEMENTATION=wireguard-go wg-quick up "
+                f"{out / name / interface}.conf"
+            )
+            run("ip", "netns", "exec", self.namespaces[index], "sh", "-c", up)
+        first, second, *_ = ipaddress.IPv4Network(subnet).hosts()  # what net wireguard gives
+        return str(first), str(second)
 
     def received_bytes(self, index: int) -> int:
         """Bytes received by host ``index``'s end of its link."""

@@ -68,21 +68,8 @@ def _plain(hosts: netns.Hosts) -> Link:
 def _tunnel(hosts: netns.Hosts, tmp_path: Path) -> Link:
     """A WireGuard link between A and B, configured by ``net wireguard``, brought up with
     wg-quick (userspace wireguard-go; each host its own /var/run/wireguard)."""
-    out = tmp_path / "wireguard"
-    netns.run(
-        *CLI,
-        *("net", "wireguard", "--out", str(out), "--interface", TUNNEL),
-        *("--host", f"a={hosts.addresses[0]}", "--host", f"b={hosts.addresses[1]}"),
-        *("--subnet", TUNNEL_SUBNET),
-    )
-    for index, name in ((0, "a"), (1, "b")):
-        up = (
-            "mkdir -p /var/run/wireguard && mount -t tmpfs tmpfs /var/run/wireguard && "
-            f"WG_QUICK_USERSPACE_IMPLEMENTATION=wireguard-go wg-quick up {out / name / TUNNEL}.conf"
-        )
-        netns.run("ip", "netns", "exec", hosts.namespaces[index], "sh", "-c", up)
-    first = TUNNEL_SUBNET.rsplit(".", 1)[0]
-    return Link((f"{first}.2", f"{first}.1"), (TUNNEL, TUNNEL))
+    a, b = hosts.wireguard(tmp_path / "wireguard", TUNNEL_SUBNET, TUNNEL)
+    return Link((b, a), (TUNNEL, TUNNEL))
 
 
 def _host_a_environment(
