@@ -135,12 +135,15 @@ def test_pure_delay_is_exactly_n_samples(n_delay: int) -> None:
     np.testing.assert_array_equal(p[:, 1], pos[:, 1])  # the undelayed axis
 
 
-def test_delay_not_a_whole_number_of_periods_is_rejected() -> None:
+def test_a_period_that_is_not_a_time_is_rejected_and_a_delay_need_not_be_whole() -> None:
     config = PlatformConfig(heave_servo=_quiet_servo(delay_s=0.0025))
-    with pytest.raises(ConfigError, match=r"heave_servo\.delay_s = 0\.0025"):
-        Platform(config, DT)
+    for period_s in (0.0, -DT, float("nan")):
+        with pytest.raises(ConfigError, match="loop period"):
+            Platform(config, period_s)
     # 2.5 ms (heave) and the default 1 ms (pitch) are 5 and 2 periods of 0.5 ms
     assert Platform(config, 0.0005).delay_periods == (5, 2)
+    # at 1 ms the 2.5 ms is read between its samples (tests/test_fractional_delay.py)
+    assert Platform(config, DT).delay_periods == (2, 1)
 
 
 def test_config_from_mapping_rejects_unknown_keys_and_bad_bounds() -> None:

@@ -44,7 +44,7 @@ def test_table_3_8_cg_and_the_stated_271_mm():
         ({"flight": {"speed_m_s": 0}}, "flight.speed_m_s = 0"),
         ({"aero": {"n_strips": 0}}, "aero.n_strips = 0"),
         ({"gust": {"gradient_m": -1}}, "gust.gradient_m = -1"),
-        ({"loop": {"period_s": 0.002}}, "delay_s = 0.001: expected a whole number of periods"),
+        ({"loop": {"period_s": 0}}, "loop.period_s = 0.0: expected a number > 0"),
     ],
 )
 def test_bad_values_name_the_field(change, fragment):

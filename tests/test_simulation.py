@@ -112,7 +112,7 @@ def test_bad_parameters_give_clear_errors(config, changes, error, fragment):
         (["simulate", "freeflight", "--speed", "-3"], "speed_m_s = -3.0"),
         (["flutter", "--speeds", "30:10:1"], "range is empty"),
         (["simulate", "freeflight", "--duration", "0.2"], "ends at"),
-        (["simulate", "hybrid", "--step", "0.0015"], "whole number of periods"),
+        (["simulate", "hybrid", "--step", "-0.001"], "--step -0.001: conflicts with the config"),
     ],
 )
 def test_cli_bad_parameters_one_line_no_traceback(args, fragment, tmp_path):

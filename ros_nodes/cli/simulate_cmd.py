@@ -149,8 +149,8 @@ def apply_options(config: RunConfig, args: argparse.Namespace) -> RunConfig:
 
 def _with_step(config: RunConfig, step_s: float) -> RunConfig:
     """``--step``: the loop, platform and gust sample period. A config the step does not fit
-    (e.g. servo delays that are not a whole number of steps) is refused naming --step, which is
-    what the user changed, and the field it conflicts with."""
+    (e.g. a period the config's bounds refuse) is refused naming --step, which is what the user
+    changed, and the field it conflicts with."""
     try:
         return with_changes(
             config,
@@ -158,10 +158,7 @@ def _with_step(config: RunConfig, step_s: float) -> RunConfig:
             gust={"sample_period_s": step_s},
         )
     except ConfigError as error:
-        raise ConfigError(
-            f"--step {step_s:g}: conflicts with the config: {error}; expected a step the "
-            "config's periods and delays are whole multiples of"
-        ) from None
+        raise ConfigError(f"--step {step_s:g}: conflicts with the config: {error}") from None
 
 
 def run(args: argparse.Namespace) -> int:

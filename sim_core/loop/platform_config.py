@@ -79,6 +79,18 @@ Vector2 = Sequence[float] | NDArray[np.float64]
 """Two values in :data:`AXES` order."""
 
 
+def delay_periods(delay_s: float, period_s: float) -> tuple[int, float]:
+    """A delay as whole loop periods and the fraction of one more, ``(n, f)`` with
+    ``delay_s = (n + f) period_s`` and ``0 <= f < 1``; within 1e-9 (relative) of a whole number
+    it is that number (``f = 0``), so 0.003 s at 1 kHz is 3 periods despite the float."""
+    ratio = delay_s / period_s
+    nearest = round(ratio)
+    if abs(ratio - nearest) <= 1e-9 * max(1.0, ratio):
+        return nearest, 0.0
+    whole = math.floor(ratio)
+    return whole, ratio - whole
+
+
 @dataclass(frozen=True)
 class AxisLimits(Validated):
     """Kinematic envelope of one platform axis (also the setpoint generator's envelope)."""
@@ -128,8 +140,8 @@ class ServoAxisConfig(Validated):
     )
     delay_s: float = param(
         0.001,
-        description="pure delay on the command (a whole number of periods; bounded as the "
-        "assumed platform's delay)",
+        description="pure delay on the command (not a whole number of periods: read between "
+        "the two samples around it; bounded as the assumed platform's delay)",
         unit="s",
         ge=0,
         le=1.0,
@@ -230,16 +242,10 @@ class PlatformConfig(Validated):
     seed: int = param(0, description="seed of the measurement noise generator", ge=0)
 
     def check_period(self, period_s: float) -> None:
-        """``ConfigError`` unless each servo's delay is a whole number of loop periods."""
+        """``ConfigError`` unless the loop period is a finite time > 0 (a delay need not be a
+        whole number of periods: :func:`delay_periods`)."""
         if not (math.isfinite(period_s) and period_s > 0):
             raise ConfigError(f"platform: loop period {period_s!r}: expected > 0 s")
-        for name, servo in (("heave_servo", self.heave_servo), ("pitch_servo", self.pitch_servo)):
-            ratio = servo.delay_s / period_s
-            if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
-                raise ConfigError(
-                    f"platform.{name}.delay_s = {servo.delay_s!r}: expected a whole number of "
-                    f"periods (loop.period_s = {period_s!r} s)"
-                )
 
     @classmethod
     def ideal(cls) -> PlatformConfig:

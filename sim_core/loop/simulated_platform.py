@@ -3,8 +3,10 @@
 The model follows the error simulators of OpenFresco and the virtual transfer system of the RTHS
 benchmark: each axis (``heave`` in m, positive up; ``pitch`` in rad, positive nose-up) is
 
-1. a pure delay of ``n_d = delay_s / period_s`` loop periods (``period_s`` the loop's, given to
-   :class:`Platform`) on the command (a ring buffer);
+1. a pure delay of ``delay_s / period_s`` loop periods (``period_s`` the loop's, given to
+   :class:`Platform`) on the command (a ring buffer); a delay that is not a whole number of
+   periods (2.5 ms at 1 kHz) reads the command between the two samples around it (linear
+   interpolation), as a varying delay does;
 2. a second-order servo from the delayed command ``(x_c, v_c, a_c)`` to the actuator state
    ``(x, v)``, natural frequency ``omega_n = 2 pi f_n`` (rad/s) and damping ratio ``zeta``::
 
@@ -28,7 +30,8 @@ benchmark: each axis (``heave`` in m, positive up; ``pitch`` in rad, positive no
 The delay may vary (``delay_variation_s``, ``delay_jitter_s``): this tick's delay is ``delay_s +
 delay_variation_s sin(2 pi t / delay_variation_period_s) + delay_jitter_s u_k`` with ``u_k``
 uniform in [0, 1) from its own seeded stream, and the command is read between the two samples
-around it (linear interpolation). Without them the delay line is the whole-period ring buffer.
+around it (linear interpolation). Without them, and with a whole number of periods, the delay
+line is the whole-period ring buffer.
 
 This is the *true* platform of an offline or simulated run, a peer of a real drive behind the same
 topics. Its configuration, the envelope and the presets are :mod:`sim_core.loop.platform_config`;
@@ -44,7 +47,12 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from sim_core.loop.platform_config import AxisLimits, PlatformConfig, ServoAxisConfig
+from sim_core.loop.platform_config import (
+    AxisLimits,
+    PlatformConfig,
+    ServoAxisConfig,
+    delay_periods,
+)
 from sim_core.loop.tick import Motion, motion
 from sim_core.model.statespace import zoh_matrices
 
@@ -126,8 +134,9 @@ class _Axis:
     def __init__(self, servo: ServoAxisConfig, limits: AxisLimits, period_s: float) -> None:
         self.ideal = servo.model == "ideal"
         self.period_s = period_s
+        _, fraction = delay_periods(servo.delay_s, period_s)
         self.n_delay = round(servo.delay_s / period_s)
-        self.varying = servo.delay_varies
+        self.varying = servo.delay_varies or fraction > 0.0  # read between the samples
         n_buffer = self.n_delay + 1
         if self.varying:  # room for the longest delay and the sample after it
             longest = servo.delay_s + servo.delay_variation_s + servo.delay_jitter_s

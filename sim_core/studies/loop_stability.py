@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sim_core.loop.platform_config import PlatformConfig, ServoAxisConfig
+from sim_core.loop.platform_config import PlatformConfig, ServoAxisConfig, delay_periods
 from sim_core.loop.simulated_platform import servo_discretization, servo_foh
 from sim_core.loop.substructure import target_model
 from sim_core.model.assembly import (
@@ -53,24 +53,34 @@ def _axis_model(
     States: servo (x, v), the command applied over the last period (3), the queue of delayed
     commands (3 each, newest first). The drive ramps from the previously applied command to the
     new one (``command_interpolation: linear``) or steps to it (``hold``), as
-    :class:`sim_core.loop.simulated_platform.Platform` does.
+    :class:`sim_core.loop.simulated_platform.Platform` does. A delay of ``n + f`` periods
+    (``0 < f < 1``) applies ``(1 - f)`` of the command ``n`` periods old plus ``f`` of the one
+    ``n + 1`` periods old, the platform's linear interpolation between samples.
     """
-    n_delay = round(servo.delay_s / period_s) + extra_delay_steps
-    n = 5 + 3 * n_delay
+    whole, fraction = delay_periods(servo.delay_s, period_s)
+    n_delay = whole + extra_delay_steps
+    n_queue = n_delay + (1 if fraction > 0.0 else 0)
+    n = 5 + 3 * n_queue
     a = np.zeros((n, n))
     b = np.zeros((n, 3))
     c = np.zeros((3, n))
     applied = slice(2, 5)
-    # The command applied this period: the one n_delay periods old (the input itself if 0).
+    if n_queue:
+        b[5:8] = np.eye(3)  # queue block j holds the command j + 1 periods old
+        for j in range(1, n_queue):
+            a[5 + 3 * j : 8 + 3 * j, 2 + 3 * j : 5 + 3 * j] = np.eye(3)
+    # The command applied this period: the one n_delay periods old (the input itself if 0), and
+    # with a fraction, that much of the one a period older.
     new_from_state = np.zeros((3, n))
     new_from_input = np.zeros((3, 3))
     if n_delay == 0:
-        new_from_input = np.eye(3)
+        new_from_input = (1.0 - fraction) * np.eye(3)
     else:
-        new_from_state[:, n - 3 : n] = np.eye(3)
-        b[5:8] = np.eye(3)
-        for j in range(1, n_delay):
-            a[5 + 3 * j : 8 + 3 * j, 2 + 3 * j : 5 + 3 * j] = np.eye(3)
+        block = 5 + 3 * (n_delay - 1)
+        new_from_state[:, block : block + 3] = (1.0 - fraction) * np.eye(3)
+    if fraction > 0.0:
+        block = 5 + 3 * n_delay
+        new_from_state[:, block : block + 3] += fraction * np.eye(3)
     a[applied] = new_from_state
     b[applied] = new_from_input
     if servo.model == "ideal":
