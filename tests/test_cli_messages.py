@@ -29,20 +29,20 @@ def test_a_step_the_config_does_not_fit_names_the_option_not_an_untouched_field(
     tmp_path: Path,
 ) -> None:
     """A free flight has no platform: a step too coarse for the modes is the model's error (4).
-    A hybrid run has one: a step its servo delays are not whole multiples of names --step (2)."""
+    A hybrid run's step the config refuses names --step, the option the user gave (2)."""
     out = str(tmp_path / "out")
     result = _cli("simulate", "freeflight", "--step", "0.05", "--no-plots", "--out", out)
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 4, result.stderr  # README: 4 a model cannot be built or solved
     assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
     assert "step 0.05 s is too coarse" in lines[0] and "platform" not in lines[0], lines[0]
-    args = ("simulate", "hybrid", "--step", "0.0015", "--no-plots", "--out", out)
+    args = ("simulate", "hybrid", "--step", "0.25", "--no-plots", "--out", out)
     result = _cli(*args)
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 2, result.stderr  # README: 2 is a bad configuration or option
     assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
-    assert lines[0].startswith("hybrid-tunnel simulate: error: --step 0.0015: "), lines[0]
-    assert "platform.heave_servo.delay_s = 0.001" in lines[0], lines[0]
+    assert lines[0].startswith("hybrid-tunnel simulate: error: --step 0.25: "), lines[0]
+    assert "loop.period_s = 0.25: expected a number > 0 and <= 0.1" in lines[0], lines[0]
 
 
 def test_replay_of_a_file_that_is_no_bag_names_the_file() -> None:

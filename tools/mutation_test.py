@@ -35,12 +35,17 @@ KERNELS: dict[str, tuple[str, tuple[str, ...]]] = {
     "washout": ("sim_core/model/washout.py", ("tests/test_washout.py",)),
     "aircraft": ("sim_core/model/aircraft.py", ("tests/test_aircraft.py",)),
     "setpoints": ("sim_core/loop/setpoints.py", ("tests/test_setpoints.py",)),
-    "platform": ("sim_core/loop/simulated_platform.py", ("tests/test_platform.py",)),
+    "platform": (
+        "sim_core/loop/simulated_platform.py",
+        ("tests/test_platform.py", "tests/test_fractional_delay.py"),
+    ),
     "load_source": ("sim_core/loop/load_source.py", ("tests/test_balance.py",)),
     "metrics": ("sim_core/studies/metrics.py", ("tests/test_metrics.py",)),
     "flutter": ("sim_core/studies/flutter.py", ("tests/test_flutter.py",)),
     "bag_scan": ("msgs_py/bag/scan.py", ("tests/test_bag_repair.py",)),
     "wire": ("msgs_py/wire.py", ("tests/test_msgs_wire.py",)),
+    "sockets": ("ros_nodes/launcher/sockets.py", ("tests/test_confinement_check.py",)),
+    "wireguard": ("ros_nodes/launcher/wireguard.py", ("tests/test_wireguard.py",)),
 }
 """name: (module to mutate, tests that guard it)."""
 
@@ -65,9 +70,9 @@ def _configure(work: Path, module: str, tests: tuple[str, ...]) -> None:
     quoted = ", ".join(f'"{t}"' for t in (*tests, "-m", "not ros", "-p", "no:cacheprovider"))
     section = (
         "\n[tool.mutmut]\n"
-        'source_paths = ["sim_core", "msgs_py"]\n'
+        'source_paths = ["sim_core", "msgs_py", "ros_nodes"]\n'
         f'only_mutate = ["{module}"]\n'
-        'also_copy = ["ros_nodes", "bags"]\n'
+        'also_copy = ["bags"]\n'
         f"pytest_add_cli_args_test_selection = [{quoted}]\n"
     )
     with (work / "pyproject.toml").open("a", encoding="utf-8") as handle:
