@@ -57,7 +57,7 @@ def _exposed(binds: list[tuple[int, int, str, int]], allowed: tuple[str, ...] = 
         assert holder.stdout is not None
         assert holder.stdout.readline().strip(), "the holder bound nothing"
         block = firewall.domain_ports(DOMAIN)
-        found = sockets.exposed({"node": holder.pid}, block, [(7000, 7399)], allowed)
+        found = sockets.exposed({"node": holder.pid}, block, [FIXED], allowed)
         return sorted(str(entry.socket) for entry in found), holder.pid
     finally:
         assert holder.stdin is not None
@@ -69,8 +69,13 @@ DOMAIN = TEST_DOMAINS[0] + 7
 UDP = (socket.AF_INET, socket.SOCK_DGRAM)
 UDP6 = (socket.AF_INET6, socket.SOCK_DGRAM)
 TCP6 = (socket.AF_INET6, socket.SOCK_STREAM)
-FIRST = firewall.domain_ports(DOMAIN)[0]
+FIRST, LAST = firewall.domain_ports(DOMAIN)
 P = FIRST + 10 + 2 * 3  # participant 3's discovery port; P + 1 its user port
+Q = P + 20  # participant 13's
+FIXED = (7390, 7399)
+"""A range of fixed ports like the unique-flow ones (7000-7399), at the end of it: the running
+participants of this machine take unique-flow ports from 7000 up, and a port they hold would not
+bind here."""
 
 
 @pytest.mark.parametrize(
@@ -82,6 +87,22 @@ P = FIRST + 10 + 2 * 3  # participant 3's discovery port; P + 1 its user port
             [f"UDP 0.0.0.0:{P}", f"UDP 0.0.0.0:{P + 1}"],
         ),
         ([(*UDP6, "::", P), (*UDP6, "::", P + 1)], [f"UDP [::]:{P}", f"UDP [::]:{P + 1}"]),
+        # loopback first in the tables, then a wildcard pair: each socket judged, none skipped
+        (
+            [
+                *((*UDP, "127.0.0.1", port) for port in (P, P + 1)),
+                *((*UDP6, "::", port) for port in (Q, Q + 1)),
+            ],
+            [f"UDP [::]:{Q}", f"UDP [::]:{Q + 1}"],
+        ),
+        ([(*UDP6, "::1", P), (*UDP6, "::1", P + 1)], []),  # IPv6 loopback, read as such
+        # the ends of the ranges
+        ([(*UDP, "0.0.0.0", FIXED[0])], [f"UDP 0.0.0.0:{FIXED[0]}"]),
+        ([(*UDP, "0.0.0.0", FIXED[1])], [f"UDP 0.0.0.0:{FIXED[1]}"]),
+        (
+            [(*UDP, "0.0.0.0", LAST - 1), (*UDP, "0.0.0.0", LAST)],
+            [f"UDP 0.0.0.0:{LAST - 1}", f"UDP 0.0.0.0:{LAST}"],
+        ),
         # the profile's: the pair on loopback only
         ([(*UDP, "127.0.0.1", P), (*UDP, "127.0.0.1", P + 1)], []),
         # the same receiving port bound wider too (SO_REUSEADDR)
@@ -91,8 +112,8 @@ P = FIRST + 10 + 2 * 3  # participant 3's discovery port; P + 1 its user port
             [(*UDP, "0.0.0.0", FIRST), (*UDP, "0.0.0.0", FIRST + 1)],
             [f"UDP 0.0.0.0:{FIRST}", f"UDP 0.0.0.0:{FIRST + 1}"],
         ),
-        ([(*UDP, "0.0.0.0", 7123)], ["UDP 0.0.0.0:7123"]),
-        ([(*TCP6, "::", 7124)], ["TCP [::]:7124"]),
+        ([(*UDP, "0.0.0.0", FIXED[0] + 3)], [f"UDP 0.0.0.0:{FIXED[0] + 3}"]),
+        ([(*TCP6, "::", FIXED[0] + 4)], [f"TCP [::]:{FIXED[0] + 4}"]),
         # a send-only socket that took a port of the block from the ephemeral range: alone
         ([(*UDP, "0.0.0.0", P)], []),
         ([(*UDP, "0.0.0.0", FIRST)], []),
@@ -109,6 +130,18 @@ def test_the_peer_address_is_allowed_in_a_distributed_run():
     binds = [(*UDP, "0.0.0.0", P), (*UDP, "0.0.0.0", P + 1)]
     assert _exposed(binds, ("0.0.0.0",))[0] == []
     assert len(_exposed(binds, ("10.0.0.1",))[0]) == 2
+    holder = _holder(binds)  # an entry names the node and its pid
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip()
+        found = sockets.exposed({"model": holder.pid}, (FIRST, LAST), [], ())
+        assert [str(entry) for entry in found] == [
+            f"model (pid {holder.pid}) UDP 0.0.0.0:{P}",
+            f"model (pid {holder.pid}) UDP 0.0.0.0:{P + 1}",
+        ]
+    finally:
+        assert holder.stdin is not None
+        holder.stdin.close()
+        holder.wait(timeout=30)
     _, pid = _exposed([(*UDP, "127.0.0.1", 0)])
     assert sockets.bound_sockets(pid) == []  # gone: nothing, no error
 

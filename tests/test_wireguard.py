@@ -23,7 +23,10 @@ def fake_keys(monkeypatch):
     counter = iter(range(100))
 
     def fake(*args: str, stdin: str | None = None) -> str:
-        return f"pub({stdin})" if args == ("pubkey",) else f"key-{next(counter)}"
+        if args == ("pubkey",):
+            return f"pub({stdin})"
+        assert args == ("genkey",), args
+        return f"key-{next(counter)}"
 
     monkeypatch.setattr(wireguard, "_wg", fake)
 
@@ -43,7 +46,9 @@ def _sections(text: str) -> list[dict[str, str]]:
 def test_each_host_names_the_others_by_key_address_and_endpoint(tmp_path, fake_keys):
     hosts = wireguard.parse_hosts(["rig=192.168.10.12", "model=192.168.10.11", "obs=192.168.10.9"])
     link = wireguard.plan(hosts, "10.201.0.0/24", 51820, "hybrid0")
+    wireguard.write(link, tmp_path / "first" / "try")  # a directory not there yet
     paths = wireguard.write(link, tmp_path)
+    assert wireguard.write(link, tmp_path) == paths  # written again over the same files
     assert paths == [tmp_path / name / "hybrid0.conf" for name in ("rig", "model", "obs")]
     keys = {host.name: (host.private_key, host.public_key) for host in link.hosts}
     for index, (name, _) in enumerate(hosts):
@@ -90,8 +95,12 @@ def test_bad_subnet_port_and_interface_say_so(fake_keys):
         wireguard.plan(hosts, "10.201.0.0/33", 51820, "hybrid0")
     with pytest.raises(ConfigError, match="2 addresses for 3 hosts"):
         wireguard.plan([*hosts, ("c", "10.0.0.3")], "10.201.0.0/30", 51820, "hybrid0")
-    with pytest.raises(ConfigError, match="--port"):
-        wireguard.plan(hosts, "10.201.0.0/24", 70000, "hybrid0")
+    for port in (0, 65536):
+        with pytest.raises(ConfigError, match="--port"):
+            wireguard.plan(hosts, "10.201.0.0/24", port, "hybrid0")
+    for port in (1, 65535):
+        assert wireguard.plan(hosts, "10.201.0.0/24", port, "hybrid0").port == port
+    assert len(wireguard.plan(hosts, "10.201.0.0/30", 51820, "hybrid0").hosts) == 2  # exactly
     with pytest.raises(ConfigError, match="--interface"):
         wireguard.plan(hosts, "10.201.0.0/24", 51820, "a_name_far_too_long")
 
