@@ -113,6 +113,10 @@ bind here."""
             [f"UDP 0.0.0.0:{FIRST}", f"UDP 0.0.0.0:{FIRST + 1}"],
         ),
         ([(*UDP, "0.0.0.0", FIXED[0] + 3)], [f"UDP 0.0.0.0:{FIXED[0] + 3}"]),
+        (  # a fixed port first, then a pair of the block: both judged
+            [(*UDP, "0.0.0.0", FIXED[0] + 5), (*UDP, "0.0.0.0", P), (*UDP, "0.0.0.0", P + 1)],
+            [f"UDP 0.0.0.0:{FIXED[0] + 5}", f"UDP 0.0.0.0:{P}", f"UDP 0.0.0.0:{P + 1}"],
+        ),
         ([(*TCP6, "::", FIXED[0] + 4)], [f"TCP [::]:{FIXED[0] + 4}"]),
         # a send-only socket that took a port of the block from the ephemeral range: alone
         ([(*UDP, "0.0.0.0", P)], []),
@@ -123,18 +127,19 @@ bind here."""
 )
 def test_a_receiving_dds_socket_beyond_loopback_is_exposed(binds, expected):
     found, _ = _exposed(binds)
-    assert found == expected
+    assert found == sorted(expected)
 
 
 def test_the_peer_address_is_allowed_in_a_distributed_run():
     binds = [(*UDP, "0.0.0.0", P), (*UDP, "0.0.0.0", P + 1)]
     assert _exposed(binds, ("0.0.0.0",))[0] == []
     assert len(_exposed(binds, ("10.0.0.1",))[0]) == 2
-    holder = _holder(binds)  # an entry names the node and its pid
+    holder = _holder([(*UDP, "0.0.0.0", FIXED[0] + 6), *binds])  # entries name node and pid
     try:
         assert holder.stdout is not None and holder.stdout.readline().strip()
-        found = sockets.exposed({"model": holder.pid}, (FIRST, LAST), [], ())
+        found = sockets.exposed({"model": holder.pid}, (FIRST, LAST), [FIXED], ())
         assert [str(entry) for entry in found] == [
+            f"model (pid {holder.pid}) UDP 0.0.0.0:{FIXED[0] + 6}",
             f"model (pid {holder.pid}) UDP 0.0.0.0:{P}",
             f"model (pid {holder.pid}) UDP 0.0.0.0:{P + 1}",
         ]
