@@ -43,6 +43,11 @@ def _default_out(mode: str, clock: str) -> Path:
     return run_dirs.new_run_dir(run_dirs.DEFAULT_PARENT, mode, clock)
 
 
+FIDELITY_KEY = "fidelity_root_moment"
+"""The model's diagnostics value the run summary's fidelity section needs
+(:func:`sim_core.run.fidelity.fidelity_summary`)."""
+
+
 class Launch:
     """One run: processes, the launcher's own rclpy node, and the orderly shutdown."""
 
@@ -311,25 +316,31 @@ class Launch:
         self._await_end(client)
 
     def _await_end(self, client: SupervisorClient) -> None:
-        """Wait (bounded) for the end of a stop, its reason and the platform's final report."""
+        """Wait (bounded) for the end of a stop, its reason, the platform's final report and the
+        model's final figures (each wait on its own: one that times out skips no other)."""
         ended = names.ENDED
         client.spin_until(
             lambda: client.state in ended, self.options.stop_timeout_s, "the run to stop"
         )
         self.ended_wall = time.monotonic()
-        try:  # the reason comes on /diagnostics, shortly after the state
-            client.spin_until(lambda: client.reason_state == client.state, 2.0, "the final status")
-            if client.state == names.DONE and names.PLATFORM in self.nodes:
-                # the platform's final tick counts come with its deactivation, after done
-                client.spin_until(
-                    lambda: (
-                        client.node_values.get(names.PLATFORM, {}).get("lifecycle") == "inactive"
-                    ),
-                    2.0,
-                    "the platform's final report",
-                )
-        except RunError:
-            pass
+        values = client.node_values
+        waits: list[tuple[Callable[[], bool], str]] = [
+            # the reason comes on /diagnostics, shortly after the state
+            (lambda: client.reason_state == client.state, "the final status"),
+        ]
+        if client.state == names.DONE and names.PLATFORM in self.nodes:
+            # the platform's final tick counts come with its deactivation, after done
+            platform = names.PLATFORM
+            waits.append(
+                (lambda: values.get(platform, {}).get("lifecycle") == "inactive", "its report")
+            )
+        if names.MODEL in self.nodes:  # the model's figures (the summary's fidelity) at the stop
+            waits.append((lambda: FIDELITY_KEY in values.get(names.MODEL, {}), "its figures"))
+        for condition, what in waits:
+            try:
+                client.spin_until(condition, 2.0, what)
+            except RunError:
+                pass
         if self.console is not None:  # before the nodes stop: the page shows the end
             console_phase.relayed(self)
 
