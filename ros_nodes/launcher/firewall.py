@@ -50,16 +50,28 @@ def nft_rules(network: Network, domain_id: int) -> str:
         raise ValueError("firewall rules need the peers and the interface of a distributed run")
     ports = _ports(domain_id)
     peers = ", ".join(network.peers)
-    table = table_name(domain_id)
     interface = network.interface
-    return f"""# hybrid-tunnel: ROS domain {domain_id} on lo, and on {interface} only from {peers}
+    return _rule_set(
+        f"ROS domain {domain_id} on lo, and on {interface} only from {peers}",
+        table_name(domain_id),
+        ports,
+        [f'iifname "{interface}" udp dport {{ {ports} }} ip saddr {{ {peers} }} accept'],
+    )
+
+
+def _rule_set(comment: str, table: str, ports: str, admitted: list[str]) -> str:
+    """An idempotent ``inet`` table (declared, deleted, declared anew) whose input chain accepts
+    the DDS ``ports`` on loopback and by the ``admitted`` rules, and drops them otherwise."""
+    rules = "\n".join(
+        f"    {rule}" for rule in (f'iifname "lo" udp dport {{ {ports} }} accept', *admitted)
+    )
+    return f"""# hybrid-tunnel: {comment}
 table inet {table}
 delete table inet {table}
 table inet {table} {{
   chain input {{
     type filter hook input priority filter - 10; policy accept;
-    iifname "lo" udp dport {{ {ports} }} accept
-    iifname "{interface}" udp dport {{ {ports} }} ip saddr {{ {peers} }} accept
+{rules}
     udp dport {{ {ports} }} counter drop
   }}
 }}
@@ -78,19 +90,12 @@ def local_table_name(domain_id: int) -> str:
 def local_rules(domain_id: int) -> str:
     """The single-machine rule set: the domain's DDS ports on loopback only (idempotent, as
     :func:`nft_rules`)."""
-    ports = _ports(domain_id)
-    table = local_table_name(domain_id)
-    return f"""# hybrid-tunnel: ROS domain {domain_id} on loopback only (for the run's lifetime)
-table inet {table}
-delete table inet {table}
-table inet {table} {{
-  chain input {{
-    type filter hook input priority filter - 10; policy accept;
-    iifname "lo" udp dport {{ {ports} }} accept
-    udp dport {{ {ports} }} counter drop
-  }}
-}}
-"""
+    return _rule_set(
+        f"ROS domain {domain_id} on loopback only (for the run's lifetime)",
+        local_table_name(domain_id),
+        _ports(domain_id),
+        [],
+    )
 
 
 def can_install() -> bool:
