@@ -186,23 +186,9 @@ def host_command(namespace: str, command: list[str]) -> list[str]:
 
 
 def udp_sockets(pid: int) -> list[tuple[str, int]]:
-    """The UDP (IPv4) sockets process ``pid`` holds, as (bound address, port): its open socket
-    inodes matched against its network namespace's ``/proc/PID/net/udp``."""
-    inodes = set()
-    for fd in os.listdir(f"/proc/{pid}/fd"):
-        try:
-            target = os.readlink(f"/proc/{pid}/fd/{fd}")
-        except OSError:
-            continue
-        if target.startswith("socket:["):
-            inodes.add(target[8:-1])
-    found = []
-    with open(f"/proc/{pid}/net/udp") as table:
-        next(table)
-        for line in table:
-            fields = line.split()
-            if fields[9] in inodes:
-                address_hex, port_hex = fields[1].split(":")
-                octets = bytes.fromhex(address_hex)[::-1]  # little-endian on x86 and arm
-                found.append((".".join(str(b) for b in octets), int(port_hex, 16)))
-    return sorted(found)
+    """The UDP (IPv4) sockets process ``pid`` holds, as (bound address, port): the launcher's
+    own /proc reader (:func:`ros_nodes.launcher.sockets.bound_sockets`, checked against sockets
+    the tests bind in tests/test_confinement_check.py)."""
+    from ros_nodes.launcher.sockets import bound_sockets
+
+    return [(s.address, s.port) for s in bound_sockets(pid) if s.protocol == "udp"]
