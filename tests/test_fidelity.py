@@ -116,10 +116,8 @@ def test_unequal_axes_each_on_their_own_delay() -> None:
     assert errors["heave_m"] <= 0.04 and errors["pitch_rad"] <= 0.04, errors
 
 
-def test_frequency_evaluation_index_of_a_delayed_scaled_sine() -> None:
-    """Measured m(t) = A w(t - tau) for a wanted w = sin(2 pi f t): the index gives A and tau
-    (the fit of m on w and w' is exact to first order in omega tau; 2 Hz, 4 ms: omega tau = 0.05,
-    so within 0.2 ms and 0.5 %)."""
+def _wing_only_estimator(fidelity: FidelityConfig) -> FidelityEstimator:
+    """An estimator of the default wing alone (no aircraft correction), one period of lead."""
     config = load_run_config()
     parts = build_parts(config)
     wing = discretize(platform_wing(parts), DT, method="foh")
@@ -129,9 +127,14 @@ def test_frequency_evaluation_index_of_a_delayed_scaled_sine() -> None:
         wing_motion=tuple(wing.input_index(kinematics)),
         wing_moment=wing.output_index(("moment_x_nm",))[0],
     )
-    estimator = FidelityEstimator(
-        FidelityConfig(), wing, None, ports, lead_periods=(1, 1), horizon_periods=1
-    )
+    return FidelityEstimator(fidelity, wing, None, ports, lead_periods=(1, 1), horizon_periods=1)
+
+
+def test_frequency_evaluation_index_of_a_delayed_scaled_sine() -> None:
+    """Measured m(t) = A w(t - tau) for a wanted w = sin(2 pi f t): the index gives A and tau
+    (the fit of m on w and w' is exact to first order in omega tau; 2 Hz, 4 ms: omega tau = 0.05,
+    so within 0.2 ms and 0.5 %)."""
+    estimator = _wing_only_estimator(FidelityConfig())
     amplitude, tau, w = 0.9, 0.004, 2 * math.pi * 2.0
     target = np.zeros((3, 2))
     measured = np.zeros((3, 2))
@@ -157,19 +160,7 @@ def test_a_run_whose_root_moment_never_moved_past_the_floor_is_not_judged() -> N
     normalised error would be round-off over round-off (a 0.05 s ROS run printed 3e17 %). Until
     the root moment has moved by ``moment_floor_nm`` the estimate is 0, so such a run is neither
     flagged nor faulted; once it has moved, the estimate judges it."""
-    config = load_run_config()
-    parts = build_parts(config)
-    wing = discretize(platform_wing(parts), DT, method="foh")
-    kinematics = ("heave_m", "pitch_rad", "heave_rate_m_s", "pitch_rate_rad_s")
-    kinematics += ("heave_acc_m_s2", "pitch_acc_rad_s2")
-    ports = FidelityPorts(
-        wing_motion=tuple(wing.input_index(kinematics)),
-        wing_moment=wing.output_index(("moment_x_nm",))[0],
-    )
-    fidelity = FidelityConfig(tolerance=0.05, moment_floor_nm=0.05)
-    estimator = FidelityEstimator(
-        fidelity, wing, None, ports, lead_periods=(1, 1), horizon_periods=1
-    )
+    estimator = _wing_only_estimator(FidelityConfig(tolerance=0.05, moment_floor_nm=0.05))
     rng = np.random.default_rng(0)
     target = np.zeros((3, 2))
     wrench = np.zeros(6)
