@@ -323,16 +323,18 @@ class Launch:
             lambda: client.state in ended, self.options.stop_timeout_s, "the run to stop"
         )
         self.ended_wall = time.monotonic()
-        values = client.node_values
+        values = client.node_values  # updated in place as diagnostics come
         waits: list[tuple[Callable[[], bool], str]] = [
             # the reason comes on /diagnostics, shortly after the state
             (lambda: client.reason_state == client.state, "the final status"),
         ]
         if client.state == names.DONE and names.PLATFORM in self.nodes:
             # the platform's final tick counts come with its deactivation, after done
-            platform = names.PLATFORM
             waits.append(
-                (lambda: values.get(platform, {}).get("lifecycle") == "inactive", "its report")
+                (
+                    lambda: values.get(names.PLATFORM, {}).get("lifecycle") == "inactive",
+                    "its report",
+                )
             )
         if names.MODEL in self.nodes:  # the model's figures (the summary's fidelity) at the stop
             waits.append((lambda: FIDELITY_KEY in values.get(names.MODEL, {}), "its figures"))
