@@ -15,7 +15,12 @@ import pytest
 
 from sim_core.config.schema import from_mapping
 from sim_core.errors import ConfigError
-from sim_core.loop.platform_config import AxisLimits, PlatformConfig, ServoAxisConfig
+from sim_core.loop.platform_config import (
+    AxisLimits,
+    PlatformConfig,
+    ServoAxisConfig,
+    delay_periods,
+)
 from sim_core.loop.simulated_platform import Platform, PlatformStatus, extrapolate_command
 
 DT = 0.001
@@ -142,8 +147,11 @@ def test_a_period_that_is_not_a_time_is_rejected_and_a_delay_need_not_be_whole()
             Platform(config, period_s)
     # 2.5 ms (heave) and the default 1 ms (pitch) are 5 and 2 periods of 0.5 ms
     assert Platform(config, 0.0005).delay_periods == (5, 2)
-    # at 1 ms the 2.5 ms is read between its samples (tests/test_fractional_delay.py)
-    assert Platform(config, DT).delay_periods == (2, 1)
+    # at 1 ms the 2.5 ms is 2 periods and half of one more, read between its samples
+    # (tests/test_fractional_delay.py); the platform is built, not refused
+    Platform(config, DT)
+    whole, fraction = delay_periods(0.0025, DT)
+    assert whole == 2 and fraction == pytest.approx(0.5)
 
 
 def test_config_from_mapping_rejects_unknown_keys_and_bad_bounds() -> None:

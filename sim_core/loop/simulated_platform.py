@@ -313,7 +313,8 @@ class Platform:
 
     @property
     def delay_periods(self) -> tuple[int, int]:
-        """Pure delay of each axis in loop periods."""
+        """Pure delay of each axis in loop periods, rounded to a whole number (a delay between
+        two periods is read between them: :func:`sim_core.loop.platform_config.delay_periods`)."""
         return (self._axes[0].n_delay, self._axes[1].n_delay)
 
     def reset(self, position: ArrayLike = (0.0, 0.0)) -> None:
