@@ -26,6 +26,7 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from std_msgs.msg import String
 
@@ -41,11 +42,13 @@ from sim_core.run_config import RunConfig, load_run_config
 
 DIAGNOSTICS_PERIOD_S = 0.5
 EXECUTOR_ENV = "HYBRID_TUNNEL_EXECUTOR"
+"""Environment variable choosing the executor of :func:`main`: ``lean`` (default,
+:class:`LeanExecutor`) or ``rclpy`` (rclpy's own ``SingleThreadedExecutor``, for comparison)."""
 CLOCK_REMAP = "/clock:=clock"
 """The remap every node adds after its own arguments (:func:`main`): sim time from its rig's
 clock."""
-"""Environment variable choosing the executor of :func:`main`: ``lean`` (default,
-:class:`LeanExecutor`) or ``rclpy`` (rclpy's own ``SingleThreadedExecutor``, for comparison)."""
+STOP_POLL_S = 0.05
+"""Longest wait of a node's executor between two looks at a stop signal (:class:`StopSignals`)."""
 
 
 def steady_clock() -> Clock:
@@ -403,6 +406,50 @@ def _default_name(factory: Callable[[], Node]) -> str:
     return default if isinstance(default, str) else getattr(factory, "__name__", "node")
 
 
+class StopSignals:
+    """SIGINT and SIGTERM as a request to stop, taken on the main thread between two waits.
+
+    rclpy's own handlers are not installed (``SignalHandlerOptions.NO``, as the launcher's client
+    does). They act on a thread of their own, racing the main thread's tear-down: that thread
+    triggers every executor's signal guard condition through a list it reads without a lock (a
+    guard condition the tear-down has just freed: SIGSEGV in ``rcl_trigger_guard_condition``, seen
+    at the end of runs) and shuts the context down under the spinning executor. They also chain to
+    Python's SIGINT handler, so a second SIGINT (a terminal's Ctrl-C and the launcher's stop both
+    reach a node) raised ``KeyboardInterrupt`` inside the tear-down, and a second SIGTERM after
+    rclpy restored the default handler killed the process there: the recorder's bag unfinalised.
+
+    Here a signal only records itself (the first one; later ones change nothing): the spin looks at
+    least every :data:`STOP_POLL_S` and returns, and the tear-down then runs to its end, in order,
+    on the main thread.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+
+    def install(self) -> None:
+        for signum in self.SIGNALS:
+            signal.signal(signum, self._on_signal)
+
+    def _on_signal(self, signum: int, frame: object) -> None:
+        if self.received is None:
+            self.received = signum
+
+    def ignore_from_now(self) -> None:
+        """Ignore the stop signals (the node is done): the interpreter's finalisation restores the
+        default action of a signal a Python handler took, and a late signal then killed the
+        process on its way out (its exit code the signal's, not the node's)."""
+        for signum in self.SIGNALS:
+            signal.signal(signum, signal.SIG_IGN)
+
+
+def spin_until_stopped(executor: Executor, stop: StopSignals) -> None:
+    """Spin ``executor`` until a stop signal arrives or its context is shut down."""
+    while stop.received is None and executor.context.ok():
+        executor.spin_once(timeout_sec=STOP_POLL_S)
+
+
 @dataclasses.dataclass
 class _Process:
     """What :func:`main` has built so far, for its tear-down to undo."""
@@ -448,10 +495,7 @@ class _Process:
         with participant_teardown():
             if self.node is not None:
                 self.node.destroy_node()
-            try:
-                rclpy.try_shutdown()
-            except _rclpy.RCLError:
-                pass  # a signal's handler shut the context down meanwhile (rcl_shutdown called)
+            rclpy.try_shutdown()
         # Free the frozen start-up objects while the interpreter is whole: left to its shutdown,
         # nanobind (ruckig) reports the setpoint generator's objects as leaked instances.
         self.node = self.executor = None
@@ -462,38 +506,28 @@ class _Process:
 def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Init rclpy, build the node, (configure it if managed), spin, then destroy and shut down.
 
-    SIGINT and SIGTERM (rclpy's handlers) end the spin with ``ExternalShutdownException``, Ctrl-C
-    in a terminal with ``KeyboardInterrupt``: both are a clean exit 0. A node may define
-    ``close()`` (e.g. the recorder finalising its bag), called before the node is destroyed. A
-    project error while building the node prints one line and exits with its exit code.
+    SIGINT and SIGTERM end the spin (:class:`StopSignals`: a clean exit 0, however many arrive).
+    A node may define ``close()`` (e.g. the recorder finalising its bag), called before the node is
+    destroyed. A project error while building the node prints one line and exits with its exit
+    code.
     """
     # SIGUSR1 writes every thread's stack to stderr (the node's log): the launcher sends it to a
     # node that has not exited in time, before SIGKILL, so a hang leaves its place behind.
     faulthandler.register(names.STACK_DUMP_SIGNAL, all_threads=True)
     faulthandler.enable(all_threads=True)  # a crash (SIGSEGV at exit, seen rarely) leaves its stack
+    stop = StopSignals()
+    stop.install()
     die_with_launcher()
     # rclpy's TimeSource reads the absolute /clock: the rig's own clock (``clock`` resolved in the
     # node's namespace, what the lockstep clock publishes) instead; a user's remap comes first
     argv = [*(list(args) if args is not None else sys.argv), "--ros-args", "-r", CLOCK_REMAP]
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     process = _Process()
     exit_code = 0
     try:
-        process.start(factory, argv).spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SystemError as exc:
-        # Ctrl-C in a terminal signals the whole process group: a KeyboardInterrupt raised while
-        # a pybind call (e.g. a client's take_response) runs comes out as a SystemError caused by
-        # it. That is the same clean exit; any other SystemError is a bug.
-        if not isinstance(exc.__cause__ or exc.__context__, KeyboardInterrupt):
-            raise
-    except (_rclpy.RCLError, RuntimeError):
-        # A signal shuts the context down from rclpy's handler while the executor is inside a
-        # wait or a take; rclpy then raises RCLError or a pybind RuntimeError instead of
-        # ExternalShutdownException. After a shutdown that is a clean exit; before it, a bug.
-        if rclpy.ok():
-            raise
+        spin_until_stopped(process.start(factory, argv), stop)
+    except ExternalShutdownException:
+        pass  # the context was shut down (not by a signal: those only stop the spin)
     except HybridTunnelError as exc:
         node = process.node
         name = node.get_name() if node is not None else _default_name(factory)
@@ -501,6 +535,7 @@ def main(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
         exit_code = exc.exit_code
     finally:
         process.tear_down()
+        stop.ignore_from_now()
     return exit_code
 
 
