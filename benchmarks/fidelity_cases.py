@@ -3,13 +3,14 @@
 Offline ``simulate hybrid`` (the default gust, 2 s) on the cases a lab meets: a delay the
 compensator is not told, unequal axes, rigs drawn at random around a preset with the compensator
 told the nominal rig (``sim_core.studies.rig_study.draw_rigs``; these with the embedded default's
-specimen, the wing as built), and a specimen 10-15 % unlike its model. For each: the true
-normalised peak error of the root moment against the specimen's free flight (which a rig cannot
-see), the run's own estimate (sim_core.run.fidelity, from what a rig measures), whether the run
-was flagged out of tolerance (5 %), and the final state. Prints a Markdown table (README, "Can I
-trust this run?").
+specimen, the wing as built), and a specimen 10-15 % unlike its model or stalling in the gust. For
+each: the true normalised peak error of the root moment against the specimen's free flight (which a
+rig cannot see), the run's own estimate (sim_core.run.fidelity, from what a rig measures), whether
+the run was flagged out of tolerance (5 %), and the final state. Prints a Markdown table (README,
+"Can I trust this run?").
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/fidelity_cases.py [--random N] [--seed S]
+        [--only TEXT]
 """
 
 from __future__ import annotations
@@ -73,6 +74,7 @@ def cases(n_random: int, seed: int) -> list[Case]:
             ("15 % softer", {"bending_stiffness_factor": 0.85, "torsion_stiffness_factor": 0.85}),
             ("10 % heavier", {"mass_factor": 1.10}),
             ("lift slope 2 pi", {"lift_slope": "two_pi"}),
+            ("stall at 8 deg, trimmed at 7.5 deg", {"stall_angle_deg": 8.0, "trim_angle_deg": 7.5}),
         ):
             out.append((f"specimen {label}, {preset}", lambda r=rig, s=specimen: _specimen(r, s)))
     told = AssumedPlatform.from_platform(PlatformConfig.preset("servo_hydraulic"), "nominal")
@@ -90,11 +92,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--random", type=int, default=20, help="random rigs (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random rigs")
+    parser.add_argument("--only", default="", help="only the cases whose label contains this")
     args = parser.parse_args()
     print("| case | true error | estimate | flagged (> 5 %) | final state |")
     print("|---|---|---|---|---|")
     ratios, misses = [], 0
     for label, make in cases(args.random, args.seed):
+        if args.only not in label:
+            continue
         summary = simulate_hybrid(make()).summary
         true = summary["vs_freeflight_moment_x_nm"]["normalized_peak_error"]
         fidelity = summary["fidelity"]

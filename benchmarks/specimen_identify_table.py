@@ -2,11 +2,12 @@
 before and after the model is corrected by specimen identification, and the identified factors
 beside the true ones.
 
-On ``servo_hydraulic`` (12 ms, 12 Hz; the compensator told that rig), default 1-cosine gust,
-2 s; the specimens of issue 18 (15 % stiffer, 15 % softer, 10 % heavier, lift slope 2 pi against
-the model's finite-span value). The pre-test is ``hybrid-tunnel specimen identify``'s default
-(lines 0.5-50 Hz, 4 analysed periods, settling from the model's first mode, envelope 0.2) unless
-the options say otherwise. Prints a markdown table and one JSON line per case.
+On ``servo_hydraulic`` (12 ms, 12 Hz; the compensator told that rig), default 1-cosine gust, 2 s;
+the specimens of issue 18 (15 % stiffer, 15 % softer, 10 % heavier, lift slope 2 pi against the
+model's finite-span value, a stall at 8 deg trimmed at 7.5 deg). The pre-test is ``hybrid-tunnel
+specimen identify``'s default (lines 0.5-50 Hz, 4 analysed periods, settling from the model's first
+mode, envelope 0.2) unless the options say otherwise. Prints a markdown table and one JSON line per
+case.
 
 Run: ``python benchmarks/specimen_identify_table.py`` (about a minute).
 """
@@ -31,6 +32,7 @@ CASES = {
     "15 % softer": {"bending_stiffness_factor": 0.85, "torsion_stiffness_factor": 0.85},
     "10 % heavier": {"mass_factor": 1.10},
     "lift slope 2 pi": {"lift_slope": "two_pi"},
+    "stall at 8 deg, trimmed at 7.5 deg": {"stall_angle_deg": 8.0, "trim_angle_deg": 7.5},
 }
 
 
@@ -104,10 +106,13 @@ def main() -> None:
     parser.add_argument("--preset", default="servo_hydraulic")
     parser.add_argument("--periods", type=int, default=ExcitationConfig().n_periods)
     parser.add_argument("--f-max", type=float, default=50.0)
+    parser.add_argument("--only", default="", help="only the specimens whose name contains this")
     args = parser.parse_args()
     base = dataclasses.replace(load_run_config(), platform=PlatformConfig.preset(args.preset))
     rows = []
     for name, specimen in CASES.items():
+        if args.only not in name:
+            continue
         row = {"case": name, **_case(base, specimen, args)}
         rows.append(row)
         print(json.dumps(row), flush=True)

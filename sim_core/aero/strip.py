@@ -68,6 +68,19 @@ For n strips the DOFs are interleaved, ``q = (z_1, theta_1, ..., z_n, theta_n)``
 with aerodynamic states per strip ``(wagner_1, wagner_2, kuessner_1, kuessner_2)`` (m) and one
 gust input per strip. A beam assembler maps its DOFs ``u`` to strip DOFs with ``q = T u`` and
 applies ``T^T F`` (see :func:`couple_structure`).
+
+Effective angle of attack (for a nonlinearity of the lift, :mod:`sim_core.aero.stall`)
+--------------------------------------------------------------------------------------
+The circulatory lift of strip i is :math:`L_{c,i} = c_{l\alpha}\rho U b\, dy\, w_{e,i}` with
+the *effective* downwash
+
+.. math:: w_e = \phi(0) w + \sum_j A_j\beta_j x_j + \psi(0) w_g + \sum_j G_j\gamma_j x_{g,j}
+          = W_{e,q} q + W_{e,\dot q}\dot q + W_{e,x} x + W_{e,g} w_g,
+
+the downwash the lift has built up to, so :math:`\alpha_e = w_e / U` is the angle of attack the
+circulatory lift answers (the geometric angle once the motion is slow). A lift change
+:math:`\Delta L_i` (N) at the strip's quarter chord adds :math:`S\,\Delta L` to the strip loads,
+with column i of ``S`` equal to ``(1, e_b)`` at the strip's DOFs.
 """
 
 from __future__ import annotations
@@ -144,6 +157,18 @@ class StripAeroModel:
     state_input_qdot: FloatArray
     state_input_gust: FloatArray
     state_names: tuple[str, ...]
+    effective_downwash_q: FloatArray
+    """W_e,q (n, 2n): effective downwash of each strip per strip DOF (module doc)."""
+    effective_downwash_qdot: FloatArray
+    """W_e,q' (n, 2n)."""
+    effective_downwash_lag: FloatArray
+    """W_e,x (n, 4n): per lag state (1/s)."""
+    effective_downwash_gust: FloatArray
+    """W_e,g (n, n): per strip gust velocity."""
+    lift_input: FloatArray
+    """S (2n, n): the strip loads of a lift change at each strip's quarter chord."""
+    lift_per_rad: FloatArray
+    """(n,) circulatory lift of each strip per radian of effective angle, c_la rho U^2 b dy (N)."""
 
     @property
     def n_strips(self) -> int:
@@ -171,6 +196,18 @@ class StripAeroModel:
             + self.lag_output @ states
             + self.gust_feedthrough @ gust_m_s
         )
+
+    def effective_angle(
+        self, q: FloatArray, qdot: FloatArray, states: FloatArray, gust_m_s: FloatArray
+    ) -> FloatArray:
+        """Effective angle of attack of each strip, alpha_e = w_e / U (rad; module doc)."""
+        w_e = (
+            self.effective_downwash_q @ q
+            + self.effective_downwash_qdot @ qdot
+            + self.effective_downwash_lag @ states
+            + self.effective_downwash_gust @ gust_m_s
+        )
+        return np.asarray(w_e / self.speed_m_s, dtype=float)
 
     def state_derivative(
         self, q: FloatArray, qdot: FloatArray, states: FloatArray, gust_m_s: FloatArray
@@ -277,6 +314,12 @@ def strip_model(
         "state_input_q": np.zeros((ns * n, 2 * n)),
         "state_input_qdot": np.zeros((ns * n, 2 * n)),
         "state_input_gust": np.zeros((ns * n, n)),
+        "effective_downwash_q": np.zeros((n, 2 * n)),
+        "effective_downwash_qdot": np.zeros((n, 2 * n)),
+        "effective_downwash_lag": np.zeros((n, ns * n)),
+        "effective_downwash_gust": np.zeros((n, n)),
+        "lift_input": np.zeros((2 * n, n)),
+        "lift_per_rad": np.zeros(n),
     }
     names: list[str] = []
     for i, strip in enumerate(strips):
@@ -326,6 +369,13 @@ def _fill_strip(
     blocks["state_input_q"][wag, dofs] = w_q
     blocks["state_input_qdot"][wag, dofs] = w_qd
     blocks["state_input_gust"][kue, i] = 1.0
+    blocks["effective_downwash_q"][i, dofs] = wagner.initial_value * w_q
+    blocks["effective_downwash_qdot"][i, dofs] = wagner.initial_value * w_qd
+    blocks["effective_downwash_lag"][i, wag] = np.asarray(wagner.amplitudes) * beta
+    blocks["effective_downwash_lag"][i, kue] = np.asarray(kuessner.amplitudes) * gamma
+    blocks["effective_downwash_gust"][i, i] = kuessner.initial_value
+    blocks["lift_input"][dofs, i] = (1.0, strip.quarter_chord_arm_m)
+    blocks["lift_per_rad"][i] = gain * dy * speed_m_s
 
 
 def harmonic_load_matrix(

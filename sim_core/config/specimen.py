@@ -10,7 +10,8 @@ free flight is against the specimen's own free flight.
 
 The specimen is the model's wing unless this section changes it: its own wing file, or factors
 on the model wing's bending stiffness (EI flap and lag), torsional stiffness (GJ) and mass (mass
-per length, rotary inertias and point inertias), its own modal damping and its own lift slope.
+per length, rotary inertias and point inertias), its own modal damping, its own lift slope, and a
+stall that limits its lift beyond an angle of attack (a nonlinearity no linear model has).
 A real wing differs from its equivalent beam by a few per cent in its modes (the thesis's 3D
 wing against its tuned beam); a wing 10-15 % unlike its model is what a lab must expect of a new
 design.
@@ -18,10 +19,13 @@ design.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
+from sim_core.aero.stall import StallLaw
 from sim_core.config.schema import Validated, param
+from sim_core.errors import ConfigError
 from sim_core.structure.beam_config import BeamConfig
 
 
@@ -55,6 +59,47 @@ class SpecimenConfig(Validated):
     lift_slope: Literal["two_pi", "finite_span"] | None = param(
         None, description="the specimen's circulatory lift slope; null: the model's (aero)"
     )
+    stall_angle_deg: float | None = param(
+        None,
+        description="angle of attack beyond which the specimen's lift stops growing (static "
+        "stall of every strip's circulatory lift, sim_core.aero.stall); null: no stall (linear)",
+        unit="deg",
+        gt=0,
+        lt=45,
+    )
+    post_stall_lift_slope: float = param(
+        0.0,
+        description="lift slope beyond the stall as a fraction of the linear one (0: a flat "
+        "plateau)",
+        ge=0,
+        lt=1,
+    )
+    trim_angle_deg: float = param(
+        0.0,
+        description="angle of attack of the trimmed flight the gust response is about: the "
+        "stall is reached from it (only with stall_angle_deg)",
+        unit="deg",
+        gt=-45,
+        lt=45,
+    )
+
+    def validate(self) -> None:
+        if self.stall_angle_deg is not None and not abs(self.trim_angle_deg) < self.stall_angle_deg:
+            raise ConfigError(
+                f"specimen.trim_angle_deg = {self.trim_angle_deg:g}: expected less than "
+                f"specimen.stall_angle_deg = {self.stall_angle_deg:g} in magnitude (deg; a wing "
+                "trimmed beyond its stall does not fly)"
+            )
+
+    def stall(self) -> StallLaw | None:
+        """The specimen's stall law (None: linear lift)."""
+        if self.stall_angle_deg is None:
+            return None
+        return StallLaw(
+            angle_rad=math.radians(self.stall_angle_deg),
+            post_stall_slope=self.post_stall_lift_slope,
+            trim_angle_rad=math.radians(self.trim_angle_deg),
+        )
 
     @property
     def is_model(self) -> bool:

@@ -78,7 +78,10 @@ def specimen_config(config: RunConfig) -> RunConfig:
 
 
 def specimen_parts(config: RunConfig, model_parts: Parts | None = None) -> Parts:
-    """The specimen's parts (``model_parts``, or the model's built, when it is the model)."""
+    """The specimen's parts (``model_parts``, or the model's built, when it is the model), with
+    its stall when it has one (:attr:`sim_core.model.assembly.Parts.stall`)."""
     if config.specimen.is_model:
         return model_parts or build_parts(config)
-    return build_parts(specimen_config(config))
+    parts = build_parts(specimen_config(config))
+    stall = config.specimen.stall()
+    return parts if stall is None else dataclasses.replace(parts, stall=stall)

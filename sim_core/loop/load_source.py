@@ -19,8 +19,8 @@ from numpy.typing import NDArray
 
 from sim_core.aero.gusts import GustField
 from sim_core.loop.tick import KernelStatus, Motion
-from sim_core.model.assembly import Parts, check_step, platform_wing
-from sim_core.model.statespace import DiscreteStepper, discretize
+from sim_core.model.assembly import WING_INPUTS, Parts, check_step, platform_wing
+from sim_core.model.stall_stepper import cut_stepper
 
 if TYPE_CHECKING:
     from sim_core.run_config import BalanceConfig
@@ -45,10 +45,9 @@ class LoadSourceKernel:
         self.balance = balance
         period = period_s
         check_step(parts, period)
-        self.model = discretize(platform_wing(parts), period, method="foh")
-        self._stepper = DiscreteStepper(self.model)
+        self._stepper = cut_stepper(parts, platform_wing, period)  # with the specimen's stall
         self._gust = gust
-        self._u = np.zeros(len(self.model.input_names))
+        self._u = np.zeros(len(WING_INPUTS))
         self.wrench = np.zeros(6)
         self.tip = np.zeros(2)
         self._raw = np.zeros(6)

@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from sim_core.aero.stall import ALPHA_PREFIX, LIFT_PREFIX, StallLaw
 from sim_core.aero.strip import Strip, StripAeroModel, strip_model
 from sim_core.errors import ConfigError, ModelError
 from sim_core.model.aircraft import RigidBody, TailModel, rest_of_aircraft, tail_model
@@ -65,6 +66,8 @@ GUST_WING = "gust_wing_m_s"
 GUST_TAIL = "gust_tail_m_s"
 MEASURED_ACC = ("heave_acc_meas_m_s2", "pitch_acc_meas_rad_s2")
 ROOT_LOADS = ("force_z_n", "moment_y_nm")
+WING_INPUTS = (*MOTION, *RATES, *ACCELERATIONS, GUST_WING)
+"""The platform-mounted wing's inputs (:func:`platform_wing`; its stall ports come after)."""
 
 
 @dataclass(frozen=True)
@@ -83,6 +86,8 @@ class Parts:
     aero: StripAeroModel
     rest: RigidBody
     tail: TailModel
+    stall: StallLaw | None = None
+    """The strips' stall (a specimen's, :mod:`sim_core.aero.stall`); None: linear lift."""
 
     @property
     def n_modes(self) -> int:
@@ -189,6 +194,14 @@ class _Wing:
     w_x: FloatArray
     w_g: FloatArray
     tip: FloatArray
+    alpha_xi: FloatArray
+    """Effective angles of attack of the strips (n_strips rows) per xi, xi', lag state, gust."""
+    alpha_xi_d: FloatArray
+    alpha_x: FloatArray
+    alpha_g: FloatArray
+    lift_xi: FloatArray
+    """Generalised forces (xi rows) and wrench (6 rows) of the strips' lift changes."""
+    lift_w: FloatArray
 
 
 def _wing(parts: Parts) -> _Wing:
@@ -209,6 +222,7 @@ def _wing(parts: Parts) -> _Wing:
     tip = np.zeros((2, 2 + n))
     tip[0, 2:] = basis[N_DOF_PER_NODE * tip_node + UZ, 2:]
     tip[1, 2:] = basis[N_DOF_PER_NODE * tip_node + RY, 2:]
+    per_speed = 1.0 / aero.speed_m_s if aero.speed_m_s > 0 else 0.0  # still air: no angle
     return _Wing(
         m=m_s - t_xi.T @ aero.mass @ t_xi,
         c=c_s - t_xi.T @ aero.damping @ t_xi,
@@ -225,6 +239,12 @@ def _wing(parts: Parts) -> _Wing:
         w_x=r6t @ aero.lag_output,
         w_g=r6t @ aero.gust_feedthrough @ ones,
         tip=tip,
+        alpha_xi=aero.effective_downwash_q @ t_xi * per_speed,
+        alpha_xi_d=aero.effective_downwash_qdot @ t_xi * per_speed,
+        alpha_x=aero.effective_downwash_lag * per_speed,
+        alpha_g=aero.effective_downwash_gust @ ones * per_speed,
+        lift_xi=t_xi.T @ aero.lift_input,
+        lift_w=r6t @ aero.lift_input,
     )
 
 
@@ -232,8 +252,17 @@ def _names(prefix: str, count: int) -> tuple[str, ...]:
     return tuple(f"{prefix}{i + 1}" for i in range(count))
 
 
-def platform_wing(parts: Parts) -> StateSpace:
-    """Cut 2: root heave/pitch (and rates, accelerations) and the gust in; wrench and tip out."""
+def stall_names(parts: Parts) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The stall ports of a cut (:mod:`sim_core.aero.stall`): lift-change inputs, effective-angle
+    outputs, one per strip."""
+    n = parts.aero.n_strips
+    return _names(LIFT_PREFIX, n), _names(ALPHA_PREFIX, n)
+
+
+def platform_wing(parts: Parts, *, stall_ports: bool = False) -> StateSpace:
+    """Cut 2: root heave/pitch (and rates, accelerations) and the gust in; wrench and tip out.
+    With ``stall_ports`` the strips' lift changes join the inputs and their effective angles of
+    attack the outputs (:class:`sim_core.aero.stall.StallStepper`)."""
     w = _wing(parts)
     n, nx = parts.n_modes, w.ax.shape[0]
     r, e = slice(0, 2), slice(2, 2 + n)
@@ -269,13 +298,36 @@ def platform_wing(parts: Parts) -> StateSpace:
     d[:6, 4:6] = w.w_xi_dd[:, r] + wdd_e @ h["qdd"]
     d[:6, 6] = w.w_g + wdd_e @ h["g"]
     c[6:, ie] = w.tip[:, e]
+    inputs: tuple[str, ...] = WING_INPUTS
+    outputs: tuple[str, ...] = (*WRENCH, *TIP)
+    if stall_ports:
+        lifts, alphas = stall_names(parts)
+        inputs, outputs = (*inputs, *lifts), (*outputs, *alphas)
+        h_lift = m_inv @ w.lift_xi[e]
+        b = np.hstack([b, np.zeros((size, len(lifts)))])
+        b[ied, 7:] = h_lift
+        d = np.hstack([d, np.zeros((8, len(lifts)))])
+        d[:6, 7:] = w.lift_w + wdd_e @ h_lift
+        c_alpha = np.zeros((len(alphas), size))
+        c_alpha[:, ie], c_alpha[:, ied], c_alpha[:, ix] = (
+            w.alpha_xi[:, e],
+            w.alpha_xi_d[:, e],
+            w.alpha_x,
+        )
+        d_alpha = np.zeros((len(alphas), b.shape[1]))
+        d_alpha[:, 0:2], d_alpha[:, 2:4], d_alpha[:, 6] = (
+            w.alpha_xi[:, r],
+            w.alpha_xi_d[:, r],
+            w.alpha_g,
+        )
+        c, d = np.vstack([c, c_alpha]), np.vstack([d, d_alpha])
     return StateSpace(
         a,
         b,
         c,
         d,
-        input_names=(*MOTION, *RATES, *ACCELERATIONS, GUST_WING),
-        output_names=(*WRENCH, *TIP),
+        input_names=inputs,
+        output_names=outputs,
         state_names=(*_names("eta", n), *_names("eta_rate", n), *parts.aero.state_names),
         metadata=_meta(parts, "platform_wing"),
     )
@@ -377,10 +429,14 @@ def _aircraft_lags(
     return lag_q, lag_qd, a_lag
 
 
-def free_flight(parts: Parts, *, root_load_inputs: bool = False) -> StateSpace:
+def free_flight(
+    parts: Parts, *, root_load_inputs: bool = False, stall_ports: bool = False
+) -> StateSpace:
     """Cut 4: wing, rest of the aircraft and tail as one system; gusts in; motion, wrench, tip
     out. With ``root_load_inputs`` the root loads (F_z, M_y) join the inputs as an extra load on
-    the rest of the aircraft at the root (what a wing differing from the model adds)."""
+    the rest of the aircraft at the root (what a wing differing from the model adds); with
+    ``stall_ports`` the strips' lift changes join the inputs (last) and their effective angles of
+    attack the outputs (:class:`sim_core.aero.stall.StallStepper`)."""
     w = _wing(parts)
     tail = parts.tail
     n, nx = parts.n_modes, w.ax.shape[0]
@@ -400,27 +456,41 @@ def free_flight(parts: Parts, *, root_load_inputs: bool = False) -> StateSpace:
     m_inv = np.linalg.inv(m)
     nl = nx + 1
     size = 2 * nxi + nl
+    inputs: tuple[str, ...] = (GUST_WING, GUST_TAIL)
+    if root_load_inputs:
+        inputs = (*inputs, *ROOT_LOADS)
+    lifts, alphas = stall_names(parts) if stall_ports else ((), ())
+    inputs = (*inputs, *lifts)
     a = np.zeros((size, size))
-    b = np.zeros((size, 4 if root_load_inputs else 2))
+    b = np.zeros((size, len(inputs)))
     iq, iqd, ix = slice(0, nxi), slice(nxi, 2 * nxi), slice(2 * nxi, size)
     a[iq, iqd] = np.eye(nxi)
     a[iqd, iq], a[iqd, iqd], a[iqd, ix] = -m_inv @ k, -m_inv @ c, m_inv @ e_all
     b[iqd, :2] = m_inv @ g
     if root_load_inputs:
         b[iqd, 2:4] = m_inv[:, :2]
+    first_lift = len(inputs) - len(lifts)
+    if stall_ports:
+        b[iqd, first_lift:] = m_inv @ w.lift_xi
     a[ix, iq], a[ix, iqd], a[ix, ix] = _aircraft_lags(w, tail, nxi)
     b[2 * nxi : 2 * nxi + nx, 0] = w.bw
     b[2 * nxi + nx, 0] = tail.lag_gust_wing
     c_out, d_out = _free_flight_outputs(w, a, b, nxi)
+    if stall_ports:
+        d_out[6:12, first_lift:] += w.lift_w  # the lift changes' own share of the wrench
+        c_alpha = np.zeros((len(alphas), size))
+        c_alpha[:, iq], c_alpha[:, iqd] = w.alpha_xi, w.alpha_xi_d
+        c_alpha[:, 2 * nxi : 2 * nxi + nx] = w.alpha_x
+        d_alpha = np.zeros((len(alphas), len(inputs)))
+        d_alpha[:, 0] = w.alpha_g
+        c_out, d_out = np.vstack([c_out, c_alpha]), np.vstack([d_out, d_alpha])
     return StateSpace(
         a,
         b,
         c_out,
         d_out,
-        input_names=(GUST_WING, GUST_TAIL, *ROOT_LOADS)
-        if root_load_inputs
-        else (GUST_WING, GUST_TAIL),
-        output_names=(*MOTION, *RATES, *ACCELERATIONS, *WRENCH, *TIP),
+        input_names=inputs,
+        output_names=(*MOTION, *RATES, *ACCELERATIONS, *WRENCH, *TIP, *alphas),
         state_names=(
             *MOTION,
             *_names("eta", n),

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim_core.aero.gusts import TURBULENCE_KINDS, GustField
+from sim_core.aero.stall import ALPHA_PREFIX
 from sim_core.errors import ConfigError
 from sim_core.model.assembly import (
     ACCELERATIONS,
@@ -31,6 +32,7 @@ from sim_core.model.assembly import (
     clamped_wing,
     free_flight,
 )
+from sim_core.model.stall_stepper import cut_stepper, run_stepper
 from sim_core.model.statespace import StateSpace, discretize, simulate_lifted
 from sim_core.model.washout import wash_out
 from sim_core.run.fidelity import judged
@@ -118,9 +120,12 @@ def simulate_freeflight(config: RunConfig, parts: Parts | None = None) -> RunRes
     check_run_times(config, parts)
     times = _times(config)
     w_wing, w_tail = _gusts(config, parts, times)
-    columns = _run_open_loop(
-        free_flight(parts), config, {"gust_wing_m_s": w_wing, "gust_tail_m_s": w_tail}
-    )
+    gusts = {"gust_wing_m_s": w_wing, "gust_tail_m_s": w_tail}
+    stall: dict[str, float] = {}
+    if parts.stall is None:
+        columns = _run_open_loop(free_flight(parts), config, gusts)
+    else:
+        columns, stall = _run_stalled(parts, config, gusts)
     dt = config.loop.period_s
     tau = config.model.heave_washout_s
     if tau > 0:  # what the platform is asked to do: the washed-out heave
@@ -134,8 +139,31 @@ def simulate_freeflight(config: RunConfig, parts: Parts | None = None) -> RunRes
             "heave_m": _envelope(platform_heave(columns), dt),
             "pitch_rad": _envelope(columns["pitch_rad"], dt),
         },
+        **stall,
     }
     return RunResult("freeflight", times, columns, summary)
+
+
+def _run_stalled(
+    parts: Parts, config: RunConfig, gusts: dict[str, FloatArray]
+) -> tuple[dict[str, FloatArray], dict[str, float]]:
+    """The free flight of a wing with stall (:mod:`sim_core.aero.stall`), stepped with it closed:
+    the columns of :func:`_run_open_loop` and the summary's stall figures (the largest angle of
+    attack any strip reached, trim included, and how long any strip was beyond its stall)."""
+    assert parts.stall is not None
+    stepper = cut_stepper(parts, free_flight, config.loop.period_s)
+    names = stepper.model.output_names
+    alphas = [i for i, name in enumerate(names) if name.startswith(ALPHA_PREFIX)]
+    out = run_stepper(stepper, np.column_stack(list(gusts.values())))
+    columns = dict(gusts)
+    columns.update({name: out[:, i] for i, name in enumerate(names) if i not in alphas})
+    total = parts.stall.trim_angle_rad + out[:, alphas]
+    beyond = np.any(np.abs(total) > parts.stall.angle_rad, axis=1)
+    return columns, {
+        "peak_angle_of_attack_deg": float(np.degrees(np.max(np.abs(total)))),
+        "stall_angle_deg": float(np.degrees(parts.stall.angle_rad)),
+        "stalled_s": float(np.count_nonzero(beyond) * config.loop.period_s),
+    }
 
 
 def platform_heave(freeflight: Mapping[str, FloatArray]) -> FloatArray:

@@ -77,7 +77,8 @@ class WingParameters:
 
 def still_air(parts: Parts) -> Parts:
     """``parts`` with the wind off: the strips keep their apparent mass, every load that grows
-    with the airspeed (circulatory lift, apparent-mass damping, the gust) is zero."""
+    with the airspeed (circulatory lift, apparent-mass damping, the gust) is zero, and so is the
+    stall (no lift to lose)."""
     aero = parts.aero
     zero = np.zeros_like
     off = dataclasses.replace(
@@ -87,8 +88,9 @@ def still_air(parts: Parts) -> Parts:
         stiffness=zero(aero.stiffness),
         lag_output=zero(aero.lag_output),
         gust_feedthrough=zero(aero.gust_feedthrough),
+        lift_per_rad=zero(aero.lift_per_rad),
     )
-    return dataclasses.replace(parts, aero=off)
+    return dataclasses.replace(parts, aero=off, stall=None)
 
 
 class ParametricWing:
