@@ -1,6 +1,7 @@
 """The compensation on ROS: a lockstep run on a servo-hydraulic rig (12 ms, 12 Hz position servo:
-the model-side prediction in the model node, the servo inverse in the setpoint node) reproduces
-the offline loop of the same config to 1e-6."""
+the model-side prediction in the model node, the servo inverse in the setpoint node), its specimen
+stalling in the gust (the load source node's nonlinear tunnel), reproduces the offline loop of the
+same config to 1e-6."""
 
 from __future__ import annotations
 
@@ -19,12 +20,12 @@ from tests.ros_harness import latest_run, run_cli
 pytestmark = pytest.mark.ros
 
 
-def _rig_config(tmp_path: Path) -> Path:
+def _rig_config(tmp_path: Path, specimen: dict[str, float] | None = None) -> Path:
     from sim_core.config.schema import to_mapping
     from sim_core.run_config import load_run_config, with_changes
     from sim_core.studies.compensation_table import rig
 
-    config = with_changes(load_run_config(), loop={"duration_s": 0.4})
+    config = with_changes(load_run_config(), loop={"duration_s": 0.4}, specimen=specimen or {})
     data = to_mapping(config)
     data["wing"] = "thesis_wing.yaml"
     data["platform"] = to_mapping(rig("servo_hydraulic"))
@@ -51,17 +52,19 @@ def _offline(tmp_path: Path, config: Path) -> dict[str, np.ndarray]:
         return {key: data[key] for key in data.files}
 
 
-def _lockstep_matches_offline(tmp_path: Path, config: Path, min_ticks: int) -> Path:
-    """Run ``config`` in lockstep; its measured motion and root moment against simulate_hybrid's
-    (1e-6 of the peak, over the ticks both have, at least ``min_ticks``: a run that ends done
-    ends when the supervisor says so); the run directory."""
+def _lockstep_matches_offline(
+    tmp_path: Path, config: Path, min_ticks: int, exit_code: int = 0
+) -> Path:
+    """Run ``config`` in lockstep (ending with ``exit_code``); its measured motion and root moment
+    against simulate_hybrid's (1e-6 of the peak, over the ticks both have, at least
+    ``min_ticks``: a run that ends done ends when the supervisor says so); the run directory."""
     from ros_nodes.run_report import read_run
 
     bag = tmp_path / "bag"
     result = run_cli(
         ["run", "feedback", "--clock", "lockstep", "--config", str(config), "--out", str(bag)]
     )
-    assert result.returncode == 0, result.stdout + result.stderr
+    assert result.returncode == exit_code, result.stdout + result.stderr
     offline = _offline(tmp_path, config)
     run = latest_run(bag)
     series = read_run(run)
@@ -80,8 +83,22 @@ def _lockstep_matches_offline(tmp_path: Path, config: Path, min_ticks: int) -> P
     return run
 
 
+STALLING = {"stall_angle_deg": 8.0, "trim_angle_deg": 7.6}
+"""A specimen that stalls in the gust (the load source's nonlinear path, sim_core.aero.stall)."""
+
+
 def test_lockstep_compensated_run_matches_offline_on_a_servo_hydraulic_rig(tmp_path) -> None:
-    _lockstep_matches_offline(tmp_path, _rig_config(tmp_path), 400)
+    """With a specimen that stalls within the run: the nodes' tunnel is the offline one."""
+    from sim_core.run_config import load_run_config
+    from sim_core.studies.simulation import freeflight_reference
+
+    from ros_nodes.launcher.orchestration import OUT_OF_TOLERANCE_EXIT_CODE
+
+    config = _rig_config(tmp_path, STALLING)
+    assert freeflight_reference(load_run_config(config)).summary["stalled_s"] > 0.01
+    # a linear model cannot follow a stall on this rig: the run says so (README, "Can I trust
+    # this run?"), and still is the offline run exactly
+    _lockstep_matches_offline(tmp_path, config, 400, exit_code=OUT_OF_TOLERANCE_EXIT_CODE)
 
 
 def test_bare_loop_on_the_rig_is_faulted_by_the_sync_monitor(tmp_path) -> None:

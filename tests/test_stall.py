@@ -191,3 +191,90 @@ def test_bad_stall_settings_are_refused_naming_the_fields(config):
         with_changes(config, specimen={"stall_angle_deg": 0.0})
     with pytest.raises(ModelError, match="post_stall_slope"):
         StallLaw(0.1, post_stall_slope=1.0)
+
+
+def _stalling_wing(config, trim_deg: float = 7.5):
+    law = StallLaw(math.radians(8.0), trim_angle_rad=math.radians(trim_deg))
+    return dataclasses.replace(build_parts(config), stall=law)
+
+
+def _gust_inputs(config, parts) -> np.ndarray:
+    from sim_core.studies.simulation import _gusts, _times
+
+    return np.column_stack(_gusts(config, parts, _times(config)))
+
+
+def test_a_stepper_reset_repeats_its_run_bit_for_bit(config):
+    """Lockstep runs are identical run to run: a reset leaves nothing of the last run (its lift
+    changes warm-start the next step's iteration)."""
+    parts = _stalling_wing(config)
+    stepper = cut_stepper(parts, free_flight, config.loop.period_s)
+    inputs = _gust_inputs(config, parts)
+    first = run_stepper(stepper, inputs)
+    fresh = run_stepper(cut_stepper(parts, free_flight, config.loop.period_s), inputs)
+    again = run_stepper(stepper, inputs)
+    np.testing.assert_array_equal(again, first)
+    np.testing.assert_array_equal(fresh, first)
+    # what it holds after a step is the step's: the effective angles it output
+    alphas = [i for i, n in enumerate(stepper.model.output_names) if n.startswith("alpha_e")]
+    np.testing.assert_allclose(stepper.alpha, again[-1, alphas], rtol=0, atol=1e-13)
+    stepper.reset()
+    assert not stepper.alpha.any() and not stepper.lift.any()
+
+
+def test_without_a_stall_the_cut_stepper_is_the_linear_cut_with_a_first_order_hold(config):
+    from sim_core.model.statespace import discretize, simulate_lifted
+
+    parts = build_parts(config)
+    inputs = _gust_inputs(config, parts)
+    stepped = run_stepper(cut_stepper(parts, free_flight, config.loop.period_s), inputs)
+    lifted = simulate_lifted(discretize(free_flight(parts), config.loop.period_s, "foh"), inputs)
+    np.testing.assert_allclose(stepped, lifted, rtol=0, atol=1e-12 * np.max(np.abs(lifted)))
+
+
+def test_an_iteration_that_cannot_converge_stops_the_run_instead_of_stepping_on(config):
+    """A lift a million times the wing's makes the fixed point no contraction: the step says
+    the state diverged (False), and a run of it is refused naming the step."""
+    from sim_core.model.stall_stepper import StallStepper
+    from sim_core.model.statespace import discretize
+
+    parts = _stalling_wing(config, trim_deg=7.9)
+    model = discretize(free_flight(parts, stall_ports=True), config.loop.period_s, "foh")
+    assert parts.stall is not None
+    stepper = StallStepper(model, parts.stall, 1e6 * parts.aero.lift_per_rad)
+    with pytest.raises(ModelError, match=r"non-finite at step \d+: the model diverged"):
+        run_stepper(stepper, _gust_inputs(config, parts))
+
+
+def test_a_cut_without_its_stall_ports_is_refused(config):
+    from sim_core.model.stall_stepper import StallStepper
+    from sim_core.model.statespace import discretize
+
+    parts = _stalling_wing(config)
+    linear = discretize(platform_wing(parts), config.loop.period_s, "foh")
+    with pytest.raises(ModelError, match="expected 15 stall_lift inputs last and 15 alpha_e"):
+        StallStepper(linear, StallLaw(0.1), parts.aero.lift_per_rad)
+    ported = discretize(platform_wing(parts, stall_ports=True), config.loop.period_s, "foh")
+    without_angles = dataclasses.replace(
+        ported, c=ported.c[:8], d=ported.d[:8], output_names=ported.output_names[:8]
+    )
+    with pytest.raises(ModelError, match="alpha_e outputs"):
+        StallStepper(without_angles, StallLaw(0.1), parts.aero.lift_per_rad)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"angle_rad": 0.0}, r"stall angle = 0.0: expected a number > 0 \(rad\)"),
+        ({"angle_rad": float("nan")}, "stall angle = nan"),
+        (
+            {"angle_rad": 0.1, "trim_angle_rad": -0.1},
+            r"trim angle -5.7\d* deg: expected less than the stall angle 5.7\d* deg in "
+            r"magnitude \(a wing trimmed beyond its stall does not fly\)",
+        ),
+        ({"angle_rad": 0.1, "post_stall_slope": -0.1}, "post_stall_slope = -0.1"),
+    ],
+)
+def test_a_stall_law_out_of_its_range_is_refused_saying_what_was_expected(kwargs, message):
+    with pytest.raises(ModelError, match=message):
+        StallLaw(**kwargs)

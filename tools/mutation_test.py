@@ -46,6 +46,8 @@ KERNELS: dict[str, tuple[str, tuple[str, ...]]] = {
     "wire": ("msgs_py/wire.py", ("tests/test_msgs_wire.py",)),
     "sockets": ("ros_nodes/launcher/sockets.py", ("tests/test_confinement_check.py",)),
     "wireguard": ("ros_nodes/launcher/wireguard.py", ("tests/test_wireguard.py",)),
+    "stall": ("sim_core/aero/stall.py", ("tests/test_stall.py",)),
+    "stall_stepper": ("sim_core/model/stall_stepper.py", ("tests/test_stall.py",)),
 }
 """name: (module to mutate, tests that guard it)."""
 

@@ -79,12 +79,12 @@ class StallLaw:
 
     def lift_curve(self, alpha: FloatArray) -> FloatArray:
         """sigma(alpha): the lift coefficient over c_la at total angle ``alpha`` (rad)."""
-        alpha = np.asarray(alpha, dtype=float)
+        alpha = np.asarray(alpha)
         excess = np.maximum(np.abs(alpha) - self.angle_rad, 0.0)
         return np.asarray(alpha - np.sign(alpha) * (1.0 - self.post_stall_slope) * excess)
 
     def lift_change(self, alpha_e: FloatArray, lift_per_rad: FloatArray) -> FloatArray:
         """Delta L (N) of strips at effective angles ``alpha_e`` (rad) with their L' (N/rad)."""
-        total = self.trim_angle_rad + np.asarray(alpha_e, dtype=float)
+        total = self.trim_angle_rad + np.asarray(alpha_e)
         trim = float(self.lift_curve(np.array(self.trim_angle_rad)))
         return np.asarray(lift_per_rad * (self.lift_curve(total) - trim - alpha_e))

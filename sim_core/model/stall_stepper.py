@@ -56,7 +56,7 @@ class StallStepper:
             )
         self.law = law
         self.model = model
-        self._lift_per_rad = np.asarray(lift_per_rad, dtype=float)
+        self._lift_per_rad = np.asarray(lift_per_rad)
         self._inner = DiscreteStepper(model)
         self._c_alpha = np.ascontiguousarray(model.c[alphas])
         self._d_alpha_base = np.ascontiguousarray(model.d[np.ix_(alphas, range(n_base))])
@@ -88,7 +88,7 @@ class StallStepper:
         for _ in range(MAX_ITERATIONS):
             lift = self.law.lift_change(alpha, self._lift_per_rad)
             updated = base + self._d_alpha_lift @ lift
-            converged = bool(np.max(np.abs(updated - alpha), initial=0.0) <= TOLERANCE_RAD)
+            converged = bool(np.max(np.abs(updated - alpha)) <= TOLERANCE_RAD)
             alpha = updated
             if converged:
                 break
