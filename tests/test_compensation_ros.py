@@ -89,10 +89,9 @@ STALLING = {"stall_angle_deg": 8.0, "trim_angle_deg": 7.6}
 
 def test_lockstep_compensated_run_matches_offline_on_a_servo_hydraulic_rig(tmp_path) -> None:
     """With a specimen that stalls within the run: the nodes' tunnel is the offline one."""
+    from ros_nodes.launcher.orchestration import OUT_OF_TOLERANCE_EXIT_CODE
     from sim_core.run_config import load_run_config
     from sim_core.studies.simulation import freeflight_reference
-
-    from ros_nodes.launcher.orchestration import OUT_OF_TOLERANCE_EXIT_CODE
 
     config = _rig_config(tmp_path, STALLING)
     assert freeflight_reference(load_run_config(config)).summary["stalled_s"] > 0.01
