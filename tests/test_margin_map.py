@@ -69,10 +69,9 @@ def test_largest_unknown_delay_agrees_with_direct_runs_within_1_ms(setup, axes, 
     assert largest is not None and margin["within_scan"], margin
     assert margin["resolution_s"] == pytest.approx(0.0005)
     assert round(largest / 0.0005) == pytest.approx(largest / 0.0005, abs=1e-9)
-    period = margin["loop_period_s"]
-    run = with_changes(config, loop={"period_s": period}, gust={"sample_period_s": period})
-    at = _direct_error(run, parts, tunnel, largest, columns)
-    above = _direct_error(run, parts, tunnel, largest + 0.0015, columns)
+    assert margin["loop_period_s"] == config.loop.period_s  # the config's own loop
+    at = _direct_error(config, parts, tunnel, largest, columns)
+    above = _direct_error(config, parts, tunnel, largest + 0.0015, columns)
     assert at <= TOLERANCE < above, (largest, at, above)
 
 
@@ -193,3 +192,21 @@ def test_simulate_margin_cli_maps_the_specimens_it_is_given(tmp_path, setup) -> 
     )
     expected = direct.summary["vs_freeflight_moment_x_nm"]["normalized_peak_error"]
     assert case["root_moment_normalized_peak_error"][0] == pytest.approx(expected, rel=1e-9)
+
+
+def test_an_extra_delay_between_two_loop_periods_is_mapped_between_them(setup) -> None:
+    """2.5 ms of unknown pitch delay at the 1 ms loop: the platform's fractional delay, whose
+    error lies between those of 2 and 3 ms (the error grows with the delay on pitch from 1 ms:
+    docs/compensation.md), and the linearised loop agrees it is stable."""
+    config, _, tunnel = setup
+    data = margin_map(
+        config,
+        [0.002, 0.0025, 0.003],
+        tunnel_parts=tunnel,
+        axes=("pitch",),
+        max_extra_delay_s=0.004,
+    )
+    (case,) = data["cases"]
+    low, mid, high = case["root_moment_normalized_peak_error"]
+    assert low < mid < high, (low, mid, high)
+    assert all(case["stable"]), case

@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Any
 
 from ros_nodes.cli.common import progress_bar, write_json
-from sim_core.errors import ConfigError
 from sim_core.model.assembly import Parts
 from sim_core.run_config import RunConfig
 from sim_core.studies.compensation_table import tunnel_parts
@@ -63,7 +62,8 @@ def add_options(parser: argparse.ArgumentParser) -> None:
         type=_floats,
         default=[0.0, 1.0, 2.0, 3.0, 5.0, 8.0, 11.0, 15.0, 20.0],
         help="margin: unknown extra delays (added to the rig's, not told to the compensator), "
-        "ms, comma-separated (whole loop periods)",
+        "ms, comma-separated (a delay between two loop periods is the platform's fractional "
+        "delay)",
     )
     parser.add_argument(
         "--axes",
@@ -97,7 +97,7 @@ def add_options(parser: argparse.ArgumentParser) -> None:
         type=_positive,
         default=0.5,
         help="margin: resolution of the largest unknown delay within the tolerance, ms "
-        "(default 0.5; its runs take a loop period that divides it)",
+        "(default 0.5; the runs keep the config's loop period)",
     )
     parser.add_argument(
         "--max-extra-delay-ms",
@@ -118,20 +118,7 @@ def specimens(config: RunConfig, factors: list[float], tunnel: Parts | None = No
     return out
 
 
-def check_extra_delays(delays_ms: list[float], period_s: float) -> None:
-    """``ConfigError`` unless every extra delay is a whole number of loop periods (the
-    platform's delay line is)."""
-    for delay in delays_ms:
-        ratio = delay / 1000.0 / period_s
-        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
-            raise ConfigError(
-                f"--extra-delays-ms {delay:g}: expected a whole number of loop periods "
-                f"(loop.period_s = {period_s:g} s)"
-            )
-
-
 def run_margin(config: RunConfig, args: argparse.Namespace, out: Path) -> dict[str, Any]:
-    check_extra_delays(args.extra_delays_ms, config.loop.period_s)
     data = margin_map(
         config,
         [d / 1000.0 for d in args.extra_delays_ms],

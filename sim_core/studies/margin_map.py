@@ -14,11 +14,10 @@ specimens give the mismatch axis of the map). Per specimen and axes:
 - the stable regions over the extra delay (a wrong model or specimen makes them more than one
   interval), from the linearised loop in whole periods;
 - the *error margin*: the largest extra delay whose run keeps the root-moment error within the
-  tolerance, from direct runs, scanned every ``coarse_step_s`` and refined by bisection to
-  ``resolution_s``. The runs of this search take a loop period that makes ``resolution_s`` a
-  whole number of periods (the platform's delay is whole periods; half the default 1 ms period
-  for the default 0.5 ms): the margin is that of the run config at that period. A run that
-  faults counts as beyond the tolerance.
+  tolerance, from direct runs of the run config (its own loop period; a delay between two
+  periods is the platform's fractional delay, :func:`sim_core.loop.platform_config.delay_periods`),
+  scanned every ``coarse_step_s`` and refined by bisection to ``resolution_s``. A run that faults
+  counts as beyond the tolerance.
 """
 
 from __future__ import annotations
@@ -30,7 +29,7 @@ from typing import Any
 
 from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.model.assembly import Parts, build_parts
-from sim_core.run_config import RunConfig, with_changes
+from sim_core.run_config import RunConfig
 from sim_core.studies.compensated_stability import (
     AXIS_SETS,
     GROWTH_TOLERANCE,
@@ -79,19 +78,6 @@ def root_moment_error(result: RunResult) -> float:
     return float(result.summary["vs_freeflight_moment_x_nm"]["normalized_peak_error"])
 
 
-def refined_period(period_s: float, resolution_s: float) -> float:
-    """The loop period ``period_s / k`` (smallest ``k``) of which ``resolution_s`` is a whole
-    number."""
-    for k in range(1, 101):
-        ratio = resolution_s / (period_s / k)
-        if ratio >= 1 - 1e-9 and abs(ratio - round(ratio)) < 1e-6:
-            return period_s / k
-    raise ValueError(
-        f"resolution {resolution_s!r} s: expected a multiple of the loop period "
-        f"{period_s!r} s divided by an integer up to 100"
-    )
-
-
 def error_margin(
     config: RunConfig,
     parts: Parts,
@@ -108,23 +94,22 @@ def error_margin(
     within ``tolerance`` (module docstring): ``largest_unknown_delay_s`` (None when the run
     without extra delay is beyond it already), ``exceeded_from_s`` (the smallest extra delay
     checked beyond it, None if none up to ``max_extra_s``), the runs checked and their period."""
-    period = refined_period(config.loop.period_s, resolution_s)
-    if period != config.loop.period_s:
-        config = with_changes(config, loop={"period_s": period}, gust={"sample_period_s": period})
+    if not resolution_s > 0:
+        raise ValueError(f"resolution_s = {resolution_s!r}: expected a number > 0 (s)")
+    unit = resolution_s
     assumed = assumed_platform(config, model_error)
     reference = simulate_freeflight(config, tunnel)
-    checked: dict[int, float] = {}
+    checked: dict[int, float] = {}  # in units of the resolution
 
-    def error(periods: int) -> float:
-        if periods not in checked:
-            run = with_unknown_delay(config, periods * period, axes, assumed)
+    def error(units: int) -> float:
+        if units not in checked:
+            run = with_unknown_delay(config, units * unit, axes, assumed)
             result = simulate_hybrid(run, parts, reference=reference, tunnel_parts=tunnel)
-            checked[periods] = root_moment_error(result)
-        return checked[periods]
+            checked[units] = root_moment_error(result)
+        return checked[units]
 
-    step = max(1, round(coarse_step_s / period))
-    fine = max(1, round(resolution_s / period))
-    last = round(max_extra_s / period)
+    step = max(1, round(coarse_step_s / unit))
+    last = round(max_extra_s / unit)
     scan = sorted({*range(0, last, step), last})
     high = next((n for n in scan if error(n) > tolerance), None)
     low: int | None = None
@@ -132,8 +117,8 @@ def error_margin(
         low = last
     elif high > 0:
         low = scan[scan.index(high) - 1]
-        while high - low > fine:  # low within the tolerance, high beyond
-            mid = low + max(fine, (high - low) // (2 * fine) * fine)
+        while high - low > 1:  # low within the tolerance, high beyond
+            mid = (low + high) // 2
             if error(mid) > tolerance:
                 high = mid
             else:
@@ -141,13 +126,13 @@ def error_margin(
     return {
         "axes": axes,
         "tolerance": tolerance,
-        "largest_unknown_delay_s": None if low is None else low * period,
-        "exceeded_from_s": None if high is None else high * period,
+        "largest_unknown_delay_s": None if low is None else low * unit,
+        "exceeded_from_s": None if high is None else high * unit,
         "within_scan": high is not None,
-        "scan_max_s": last * period,
-        "resolution_s": fine * period,
-        "loop_period_s": period,
-        "checked": [[n * period, checked[n]] for n in sorted(checked)],
+        "scan_max_s": last * unit,
+        "resolution_s": unit,
+        "loop_period_s": config.loop.period_s,
+        "checked": [[n * unit, checked[n]] for n in sorted(checked)],
     }
 
 
