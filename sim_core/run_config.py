@@ -322,6 +322,7 @@ def schema_markdown() -> str:
         (node_options.NodeOptions, "every node"),
         (node_options.SupervisorOptions, "supervisor"),
         (node_options.RecorderOptions, "recorder"),
+        (node_options.LoadSourceOptions, "load_source"),
         (node_options.ModelNodeOptions, "aeroelastic_model"),
         (node_options.ProfilePlayerOptions, "profile_player"),
         (node_options.BagPlayerOptions, "bag_player"),

@@ -45,6 +45,7 @@ def _schema_names() -> set[str]:
         node_options.NodeOptions,
         node_options.SupervisorOptions,
         node_options.RecorderOptions,
+        node_options.LoadSourceOptions,
         node_options.ModelNodeOptions,
         node_options.ProfilePlayerOptions,
         node_options.BagPlayerOptions,

@@ -20,7 +20,7 @@ import yaml
 
 from ros_nodes.cli.main import main
 from sim_core.errors import RecordError
-from sim_core.hybrid.specimen import scaled_wing, specimen_config
+from sim_core.hybrid.specimen import scaled_wing, specimen_config, still_air
 from sim_core.loop.platform_config import PlatformConfig
 from sim_core.model.assembly import build_parts
 from sim_core.run_config import (
@@ -38,12 +38,7 @@ from sim_core.studies.specimen_identify import (
     corrected_config,
     identify_specimen,
 )
-from sim_core.studies.specimen_model import (
-    ParametricWing,
-    WingParameters,
-    still_air,
-    wing_response,
-)
+from sim_core.studies.specimen_model import ParametricWing, WingParameters, wing_response
 from sim_core.studies.specimen_record import record_pretest
 
 EXCITATION = ExcitationConfig(

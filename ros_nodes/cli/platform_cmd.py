@@ -153,19 +153,37 @@ def _record_over_ros(
 
 
 def _spawn_platform(config: RunConfig, clock: str, domain_id: int, work_dir: Path) -> Any:
-    from ros_nodes import launcher, names
+    from ros_nodes import names
 
-    config_path = work_dir / "platform_run_config.yaml"
+    return spawn_node(names.PLATFORM, config, clock, domain_id, work_dir)
+
+
+def spawn_node(
+    name: str,
+    config: RunConfig,
+    clock: str,
+    domain_id: int,
+    work_dir: Path,
+    *,
+    extra: dict[str, Any] | None = None,
+    keep_fds: tuple[int, ...] = (),
+) -> Any:
+    """Start node ``name`` of ``config`` on ``clock`` in ``domain_id``, its run config, parameters
+    and log in ``work_dir`` (``extra``: more parameters)."""
+    from ros_nodes import launcher
+
+    config_path = work_dir / f"{name}_run_config.yaml"
     config_path.write_text(run_config_text(config), encoding="utf-8")
     values = {
         "config_file": str(config_path),
         "clock_mode": clock,
         "use_sim_time": clock == "lockstep",
+        **(extra or {}),
     }
-    params = work_dir / "platform_params.yaml"
-    params.write_text(yaml.safe_dump({names.PLATFORM: {"ros__parameters": values}}))
+    params = work_dir / f"{name}_params.yaml"
+    params.write_text(yaml.safe_dump({name: {"ros__parameters": values}}))
     env = launcher.node_environment(domain_id)
-    return launcher.start_node(names.PLATFORM, params, env, work_dir)
+    return launcher.start_node(name, params, env, work_dir, keep_fds=keep_fds)
 
 
 def _axis_summary(fit: AxisFit) -> dict[str, Any]:

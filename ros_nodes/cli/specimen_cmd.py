@@ -15,7 +15,7 @@ from ros_nodes.cli.beam_fit_cmd import write_beam_yaml
 from ros_nodes.cli.common import output_dir, write_json
 from ros_nodes.cli.platform_cmd import excitation_from, identify_config
 from sim_core.config.schema import to_mapping
-from sim_core.hybrid.specimen import specimen_config, specimen_parts
+from sim_core.hybrid.specimen import specimen_config, specimen_parts, still_air
 from sim_core.loop.platform_config import PRESETS
 from sim_core.model.assembly import build_parts
 from sim_core.run_config import RunConfig, run_config_text
@@ -30,8 +30,13 @@ from sim_core.studies.specimen_identify import (
     corrected_wing,
     identify_specimen,
 )
-from sim_core.studies.specimen_model import LOADS, still_air
-from sim_core.studies.specimen_record import record_pretest, settle_periods
+from sim_core.studies.specimen_model import LOADS
+from sim_core.studies.specimen_record import (
+    LoadRecord,
+    pretest_config,
+    record_pretest,
+    settle_periods,
+)
 
 PRINCIPAL = ("heave->force_z_n", "heave->moment_x_nm", "pitch->moment_y_nm")
 """The loads each axis drives most, whose residuals the command line prints."""
@@ -50,9 +55,12 @@ wing), identify.json (parameters with standard deviations, reduced chi-square an
 modes of the model, the updated model and the simulated specimen), frequency_response.csv and
 frf_wind_off.png / frf_wind_on.png (measured against model and fitted).
 Offline: the simulated tunnel of --config (its platform and its specimen section) is recorded.
-A record that cannot give a trustworthy fit (too short, saturated, no load response above the
-noise, a model that does not fit it, a parameter it leaves undetermined) is refused with the
-reason and exit code 5."""
+With --ros the records come from the rig over ROS (the platform's /platform/measured and the
+balance's /balance/wrench, one per measured tick), the excitation sent on /platform/setpoint:
+the real platform and balance drivers, or with --spawn-nodes the simulated nodes. A record that
+cannot give a trustworthy fit (too short, saturated, no load response above the noise, a model
+that does not fit it, a parameter it leaves undetermined) is refused with the reason and exit
+code 5."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -62,7 +70,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "identify",
         help="correct the model's wing from wind-off and wind-on root loads",
         description=DESCRIPTION,
-        epilog="exit codes: 0 ok; 2 bad configuration or option; 5 record refused",
+        epilog="exit codes: 0 ok; 1 ROS recording failed; 2 bad configuration or option; "
+        "5 record refused",
     )
     add = identify_parser.add_argument
     add("--config", type=Path, help="run config: the model, the platform, the simulated specimen")
@@ -85,6 +94,22 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="peaks as a fraction of stroke, velocity, acceleration and jerk limits",
     )
     add("--wind-off-only", action="store_true", help="no wind-on record: the lift slope stays")
+    add(
+        "--ros",
+        action="store_true",
+        help="record over ROS: drive the platform node (or the driver that replaces it) and "
+        "record the balance's /balance/wrench, wind off then wind on (without --spawn-nodes "
+        "the operator switches the tunnel's fan when asked, on this terminal)",
+    )
+    add("--clock", choices=("lockstep", "realtime"), default="realtime", help="--ros clock mode")
+    add(
+        "--spawn-nodes",
+        action="store_true",
+        help="--ros: start the simulated platform and load source of --config/--preset in a "
+        "private domain, the load source with its wind off for the first record; their logs, "
+        "configs and parameters go to --out/wind_off and --out/wind_on",
+    )
+    add("--domain-id", type=int, help="--ros: ROS domain of the rig (default: ROS_DOMAIN_ID)")
     limits = Limits()
     add(
         "--max-chi2",
@@ -171,12 +196,16 @@ def _write_response_csv(path: Path, fit: SpecimenFit) -> Path:
 
 
 def _summary(
-    config: RunConfig, excitation: Excitation, fit: SpecimenFit, corrected: RunConfig
+    config: RunConfig,
+    excitation: Excitation,
+    fit: SpecimenFit,
+    corrected: RunConfig,
+    where: str,
 ) -> dict[str, Any]:
     """identify.json: what was identified, how well, and the modes before and after."""
     return {
         "kind": "specimen_identify",
-        "where": "offline",
+        "where": where,
         "record_s": excitation.n_ticks * excitation.period_s,
         "records": 1 if fit.wind_on is None else 2,
         "excitation": to_mapping(excitation.config),
@@ -200,7 +229,7 @@ def _summary(
 
 
 def _write_corrected(
-    out: Path, config: RunConfig, fit: SpecimenFit, corrected: RunConfig
+    out: Path, config: RunConfig, fit: SpecimenFit, corrected: RunConfig, where: str
 ) -> list[str]:
     """wing.yaml and corrected_run.yaml (only for an accepted fit)."""
     wing_path = out / "wing.yaml"
@@ -208,7 +237,7 @@ def _write_corrected(
     write_beam_yaml(
         corrected_wing(config, fit),
         wing_path,
-        f"{config.wing.name} corrected by hybrid-tunnel specimen identify (offline): EI x "
+        f"{config.wing.name} corrected by hybrid-tunnel specimen identify ({where}): EI x "
         f"{p.bending:.4f}, GJ x {p.torsion:.4f}, mass x {p.mass:.4f}\n"
         f"its modal damping {p.damping_ratio:.4f} and lift slope {fit.lift_slope} x "
         f"{fit.lift_slope_factor:.4f} are in corrected_run.yaml (structure, aero)",
@@ -223,13 +252,74 @@ def _write_corrected(
     return [str(wing_path), str(run_path)]
 
 
+def _records_over_ros(
+    args: argparse.Namespace, config: RunConfig, excitation: Excitation, out: Path
+) -> list[LoadRecord]:
+    """The wind-off (and wind-on) records from the rig over ROS (``--ros``)."""
+    from ros_nodes import launcher, names
+    from ros_nodes.cli.platform_cmd import spawn_node
+    from ros_nodes.platform_identifier import PlatformIdentifier
+
+    quiet = pretest_config(config)
+    lease = launcher.reserve_domain_id(args.domain_id) if args.spawn_nodes else None
+    domain_id = lease.domain_id if lease is not None else args.domain_id
+    records = []
+    try:
+        for wind_on in (False,) if args.wind_off_only else (False, True):
+            wind = "wind on" if wind_on else "wind off"
+            processes = []
+            work_dir = out / wind.replace(" ", "_")  # the nodes' logs, configs and parameters
+            if lease is not None:
+                work_dir.mkdir(exist_ok=True)
+                for name, extra in (
+                    (names.LOAD_SOURCE, {"wind_off": not wind_on}),
+                    (names.PLATFORM, {}),
+                ):
+                    processes.append(
+                        spawn_node(
+                            name,
+                            quiet,
+                            args.clock,
+                            lease.domain_id,
+                            work_dir,
+                            extra=extra,
+                            keep_fds=lease.fds,
+                        )
+                    )
+            else:
+                input(f"{wind}: {'start' if wind_on else 'stop'} the tunnel's fan, then Enter ")
+            print(f"recording {wind} over ROS ({excitation.n_ticks} ticks)", flush=True)
+            identifier = PlatformIdentifier(
+                excitation, args.clock, domain_id=domain_id, record_wrench=True
+            )
+            try:
+                motion = identifier.record()
+            except launcher.RunError as exc:
+                logs = "; ".join(f"{p.log_path}:\n{launcher.tail(p.log_path)}" for p in processes)
+                raise launcher.RunError(f"{wind}: {exc}" + (f"; {logs}" if logs else "")) from None
+            finally:
+                identifier.close()
+                if processes:
+                    launcher.stop_nodes(processes, timeout_s=10.0)
+            speed = config.flight.speed_m_s if wind_on else 0.0
+            records.append(LoadRecord(motion, identifier.wrench, speed))
+    finally:
+        if lease is not None:
+            lease.release()
+    return records
+
+
 def run(args: argparse.Namespace) -> int:
     config = identify_config(args)
     excitation = _excitation(args, config)
     out = output_dir(args.out)
     limits = Limits(max_chi2=args.max_chi2, max_uncertainty=args.max_uncertainty)
-    wind_off = record_pretest(config, excitation, wind_on=False)
-    wind_on = None if args.wind_off_only else record_pretest(config, excitation, wind_on=True)
+    if args.ros:
+        wind_off, *rest = _records_over_ros(args, config, excitation, out)
+        wind_on = rest[0] if rest else None
+    else:
+        wind_off = record_pretest(config, excitation, wind_on=False)
+        wind_on = None if args.wind_off_only else record_pretest(config, excitation, wind_on=True)
     fit = identify_specimen(config, wind_off, wind_on, excitation, limits=limits)
     corrected = corrected_config(config, fit)
     files = [str(_write_response_csv(out / "frequency_response.csv", fit))]
@@ -239,10 +329,10 @@ def run(args: argparse.Namespace) -> int:
         for step in (fit.wind_off, fit.wind_on):
             if step is not None:
                 files.append(str(write_frf_plot(step, out)))
-    summary = _summary(config, excitation, fit, corrected)
+    summary = _summary(config, excitation, fit, corrected, "ros" if args.ros else "offline")
     files.append(str(write_json(out / "identify.json", summary)))
     check_fit(fit, limits)  # refused: the figures are written, the corrected model is not
-    files += _write_corrected(out, config, fit, corrected)
+    files += _write_corrected(out, config, fit, corrected, summary["where"])
     summary["files"] = files
     if args.json:
         print(json.dumps(summary, indent=2))

@@ -12,6 +12,9 @@ Fault injection (tests and drills): ``faults.nan_wrench_at_s`` and ``faults.nan_
 (:mod:`sim_core.run.faults`, run time) make the node publish that many all-NaN wrenches from that
 time on, in place of the kernel's (the kernel itself is unaffected), as the offline loop does.
 
+With ``wind_off`` (read-only, set at start-up) the tunnel's fan is off: the specimen in still air,
+its inertia and apparent mass alone on the balance (the wind-off record of ``specimen identify``).
+
 A real balance driver replaces this node by publishing ``/balance/wrench`` in the balance frame.
 """
 
@@ -28,6 +31,7 @@ from trajectory_msgs.msg import JointTrajectory
 from msgs_py import convert, qos, topics, wire
 from ros_nodes import base, names, wire_io
 from ros_nodes.tunables import Tunables
+from sim_core.config.node_options import LoadSourceOptions
 from sim_core.errors import HybridTunnelError
 from sim_core.hybrid.builder import LoopBuilder
 from sim_core.loop.load_source import LoadSourceKernel
@@ -52,6 +56,8 @@ class LoadSource(LifecycleNode):
         super().__init__(node_name, **kwargs)
         self.tunables = Tunables(self)
         self.clock_mode = base.declare_node_options(self.tunables).clock_mode
+        options = self.tunables.declare("", LoadSourceOptions(), read_only=base.FIXED_AT_START)
+        self.wind_off = options.wind_off
         self._pending: LoadSourceKernel | None = None
         self._kernel: LoadSourceKernel | None = None
         self._active = False
@@ -122,11 +128,13 @@ class LoadSource(LifecycleNode):
     def _make_kernel(self, config: RunConfig) -> LoadSourceKernel:
         if self._kernel is not None and _kernel_inputs(config) == _kernel_inputs(self._config):
             return self._kernel
-        return LoopBuilder(config).load_source()
+        return LoopBuilder(config).load_source(wind_off=self.wind_off)
 
     def _build(self, config: RunConfig, kernel: LoadSourceKernel | None = None) -> None:
         """The kernel and the fault injection of ``config``."""
-        self._kernel = kernel if kernel is not None else LoopBuilder(config).load_source()
+        if kernel is None:
+            kernel = LoopBuilder(config).load_source(wind_off=self.wind_off)
+        self._kernel = kernel
         self._config = config
         self._faults = FaultInjector(config.faults, config.loop.period_s)
 

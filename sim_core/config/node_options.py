@@ -66,6 +66,17 @@ class RecorderOptions(Validated):
 
 
 @dataclass(frozen=True)
+class LoadSourceOptions(Validated):
+    """The simulated tunnel and balance."""
+
+    wind_off: bool = param(
+        False,
+        description="the tunnel's fan off: the specimen in still air, only its inertia and "
+        "apparent mass on the balance (a wind-off record: specimen identify, a tare)",
+    )
+
+
+@dataclass(frozen=True)
 class ModelNodeOptions(Validated):
     """The aeroelastic model."""
 

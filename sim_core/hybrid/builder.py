@@ -31,7 +31,7 @@ from __future__ import annotations
 from sim_core.aero.gusts import GustField
 from sim_core.hybrid.model_stage import ModelStage
 from sim_core.hybrid.setpoint_stage import SetpointStage
-from sim_core.hybrid.specimen import specimen_parts
+from sim_core.hybrid.specimen import specimen_parts, still_air
 from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.loop.compensation.command import CommandCompensator
 from sim_core.loop.compensation.prediction import PredictiveModel
@@ -143,11 +143,12 @@ class LoopBuilder:
 
     # --- the stages ------------------------------------------------------------------------------
 
-    def load_source(self) -> LoadSourceKernel:
-        """The simulated tunnel and balance: the specimen in the gust."""
-        return LoadSourceKernel(
-            self.specimen_parts, self.gust(), self.config.balance, self.period_s
-        )
+    def load_source(self, *, wind_off: bool = False) -> LoadSourceKernel:
+        """The simulated tunnel and balance: the specimen in the gust; with ``wind_off`` the
+        tunnel's fan is off (the specimen in still air, :func:`sim_core.hybrid.specimen.still_air`:
+        a wind-off record)."""
+        parts = still_air(self.specimen_parts) if wind_off else self.specimen_parts
+        return LoadSourceKernel(parts, self.gust(), self.config.balance, self.period_s)
 
     def model_kernel(self, artifact_path: str | None = None) -> ModelKernel:
         """The bare numerical substructure (the config's, or a saved artifact)."""

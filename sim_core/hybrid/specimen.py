@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+
 from sim_core.model.assembly import Parts, build_parts
 from sim_core.run_config import RunConfig, with_changes
 from sim_core.structure.beam_config import BeamConfig
@@ -85,3 +87,21 @@ def specimen_parts(config: RunConfig, model_parts: Parts | None = None) -> Parts
     parts = build_parts(specimen_config(config))
     stall = config.specimen.stall()
     return parts if stall is None else dataclasses.replace(parts, stall=stall)
+
+
+def still_air(parts: Parts) -> Parts:
+    """``parts`` with the wind off: the strips keep their apparent mass, every load that grows
+    with the airspeed (circulatory lift, apparent-mass damping, the gust) is zero, and so is the
+    stall (no lift to lose)."""
+    aero = parts.aero
+    zero = np.zeros_like
+    off = dataclasses.replace(
+        aero,
+        speed_m_s=0.0,
+        damping=zero(aero.damping),
+        stiffness=zero(aero.stiffness),
+        lag_output=zero(aero.lag_output),
+        gust_feedthrough=zero(aero.gust_feedthrough),
+        lift_per_rad=zero(aero.lift_per_rad),
+    )
+    return dataclasses.replace(parts, aero=off, stall=None)

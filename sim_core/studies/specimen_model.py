@@ -39,7 +39,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from sim_core.hybrid.specimen import scaled_wing
+from sim_core.hybrid.specimen import scaled_wing, still_air
 from sim_core.model.assembly import ACCELERATIONS, MOTION, RATES, Parts, build_parts, platform_wing
 from sim_core.model.statespace import StateSpace
 from sim_core.run_config import BalanceConfig, RunConfig, with_changes
@@ -73,24 +73,6 @@ class WingParameters:
     """Modal damping ratio; None: the run config's ``structure.damping_ratio``."""
     lift_slope_factor: float = 1.0
     """Factor on the run config's lift slope (``aero.lift_slope`` times its factor)."""
-
-
-def still_air(parts: Parts) -> Parts:
-    """``parts`` with the wind off: the strips keep their apparent mass, every load that grows
-    with the airspeed (circulatory lift, apparent-mass damping, the gust) is zero, and so is the
-    stall (no lift to lose)."""
-    aero = parts.aero
-    zero = np.zeros_like
-    off = dataclasses.replace(
-        aero,
-        speed_m_s=0.0,
-        damping=zero(aero.damping),
-        stiffness=zero(aero.stiffness),
-        lag_output=zero(aero.lag_output),
-        gust_feedthrough=zero(aero.gust_feedthrough),
-        lift_per_rad=zero(aero.lift_per_rad),
-    )
-    return dataclasses.replace(parts, aero=off, stall=None)
 
 
 class ParametricWing:

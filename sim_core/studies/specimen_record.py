@@ -8,7 +8,7 @@ of the same tick (the load source steps on the measured state, as in a run), wit
 ``command[k]``. Offline (:func:`record_pretest`) the simulated tunnel records it: the simulated
 platform (the run config's ``platform``) and the load source kernel of the run config
 (``LoopBuilder(config).load_source()``: the specimen, the balance), the gust off; wind off is the
-specimen in still air (:func:`sim_core.studies.specimen_model.still_air`). A recorded run (a bag's
+specimen in still air (:func:`sim_core.hybrid.specimen.still_air`). A recorded run (a bag's
 ``/platform/measured`` and ``/balance/wrench`` arrays) makes the same :class:`LoadRecord`.
 
 For each axis, over its analysed periods, the DFT of one period of the measured position ``X``
@@ -33,7 +33,7 @@ from sim_core.model.assembly import WRENCH, build_parts
 from sim_core.run_config import RunConfig, with_changes
 from sim_core.studies.identify import MIN_SNR, Record, check_record, record_offline
 from sim_core.studies.multisine import AxisSegment, Excitation
-from sim_core.studies.specimen_model import LOADS, still_air
+from sim_core.studies.specimen_model import LOADS
 
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
@@ -105,10 +105,7 @@ def record_pretest(config: RunConfig, excitation: Excitation, *, wind_on: bool) 
     period_s = config.loop.period_s
     motion = record_offline(Platform(config.platform, period_s), excitation)
     quiet = pretest_config(config)
-    builder = LoopBuilder(quiet)
-    if not wind_on:
-        builder = LoopBuilder(quiet, specimen_parts=still_air(builder.specimen_parts))
-    load = builder.load_source()
+    load = LoopBuilder(quiet).load_source(wind_off=not wind_on)
     load.reset()
     wrench = np.zeros((motion.measured.shape[0], 6))
     for k, state in enumerate(motion.measured):
