@@ -9,6 +9,7 @@ binds the domain's ports on 0.0.0.0: the hole a reordered or changed profile wou
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import subprocess
@@ -182,3 +183,63 @@ def test_a_profile_that_binds_beyond_loopback_refuses_to_arm(tmp_path):
     assert "refusing to arm: the confinement does not hold" in output, output
     assert "UDP 0.0.0.0:" in output, output
     assert "running (" not in output, output  # nothing armed, nothing ran
+
+
+_TABLE_PROBE = """
+import json, subprocess, sys
+sys.path.insert(0, sys.argv[2])
+from ros_nodes.launcher import firewall
+from ros_nodes.launcher.domains import reserve_domain_id
+from ros_nodes.launcher.phases import remove_domain_table
+
+domain = int(sys.argv[1])
+table = firewall.local_table_name(domain)
+def tables():
+    return subprocess.run(["nft", "list", "tables"], capture_output=True, text=True).stdout
+rig_a = reserve_domain_id(domain, namespace="/rig_a")
+rig_b = reserve_domain_id(domain, namespace="/rig_b")
+installed = firewall.install(firewall.local_rules(domain))
+rig_b.release()  # rig_b's run ends while rig_a's still runs
+first = remove_domain_table(domain, table)
+after_first = tables()
+rig_a.release()
+last = remove_domain_table(domain, table)
+print(json.dumps({"installed": installed, "first": first, "after_first": after_first,
+                  "last": last, "after_last": tables(), "table": table}))
+"""
+
+
+def test_the_domains_firewall_table_stays_until_the_last_run_of_the_domain_ends():
+    """Runs under two namespaces share a domain and its loopback-only nft table: the first to
+    end leaves it for the other, the last removes it (in a network namespace of its own)."""
+    from ros_nodes import launcher
+    from tests import netns
+
+    reason = netns.unavailable("nft")
+    if reason is not None:
+        pytest.skip(reason)
+    lease = launcher.reserve_domain_id(None, *TEST_DOMAINS)
+    domain = lease.domain_id
+    lease.release()
+    name = f"ht_fw_{os.getpid()}"
+    netns.run("ip", "netns", "add", name)
+    try:
+        done = netns.run(
+            "ip",
+            "netns",
+            "exec",
+            name,
+            sys.executable,
+            "-c",
+            _TABLE_PROBE,
+            str(domain),
+            str(Path(__file__).resolve().parent.parent),
+            check=False,
+        )
+    finally:
+        netns.run("ip", "netns", "del", name, check=False)
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert result["installed"] == "", result
+    assert result["first"] is False and result["table"] in result["after_first"], result
+    assert result["last"] is True and result["table"] not in result["after_last"], result

@@ -70,11 +70,14 @@ def launch(options: RunOptions, printer: Callable[[str], None] = print) -> int:
             signal.signal(sig, handler)
     bad_exits = {name: code for name, code in run.exit_codes.items() if code != 0}
     summary: dict[str, Any] | None = None
-    if options.report and run.bag.is_dir():
-        from ros_nodes import run_report
+    try:
+        if options.report and run.bag.is_dir():
+            from ros_nodes import run_report
 
-        summary = run_report.report(run, printer)
-    console_phase.linger(run)
+            summary = run_report.report(run, printer)
+        console_phase.linger(run)
+    finally:
+        run.remove_firewall()  # after the console: it holds the domain while it lingers
     if error is not None:
         printer(f"run failed: {error}")
     if bad_exits:

@@ -48,6 +48,24 @@ FIDELITY_KEY = "fidelity_root_moment"
 (:func:`sim_core.run.fidelity.fidelity_summary`)."""
 
 
+def remove_domain_table(domain_id: int, table: str) -> bool:
+    """Remove nft table ``table`` of ``domain_id`` unless a run of the domain still runs; whether
+    it was removed. The loopback-only table is the domain's, not one run's (runs under different
+    namespaces share a domain): the last run out removes it. The domain's lock, taken exclusively
+    for a moment, says whether another run holds it (a process of a run still alive holding the
+    lease it inherited counts too: the table then stays, and the domain's next run declares it
+    anew)."""
+    try:
+        probe = reserve_domain_id(domain_id)
+    except RunError:
+        return False
+    try:
+        firewall.remove(table)
+    finally:
+        probe.release()
+    return True
+
+
 class Launch:
     """One run: processes, the launcher's own rclpy node, and the orderly shutdown."""
 
@@ -203,6 +221,10 @@ class Launch:
         """A single-machine confined run, where the launcher may (root, ``nft``): the domain's
         DDS ports dropped on every interface but loopback for the run's lifetime
         (:func:`ros_nodes.launcher.firewall.local_rules`), a second wall behind the profile."""
+        if self.network.distributed and not self.options.namespace and firewall.can_install():
+            # the domain is this run's alone: a loopback-only table of it is one a killed
+            # single-machine run left, and would drop the peers' traffic
+            firewall.remove(firewall.local_table_name(domain_id))
         if self.network.distributed or self.transport != Transport.CONFINED:
             return
         if not firewall.can_install():
@@ -216,6 +238,13 @@ class Launch:
             f"firewall: DDS ports of domain {domain_id} dropped on every interface but loopback "
             f"for the run (nft table inet {self.firewall_table})"
         )
+
+    def remove_firewall(self) -> None:
+        """At the very end (the nodes and the console gone): the domain's loopback-only table
+        goes, unless another run of the domain still runs (:func:`remove_domain_table`)."""
+        if self.firewall_table and self.lease is not None:
+            if remove_domain_table(self.lease.domain_id, self.firewall_table):
+                self.firewall_table = ""
 
     def _check_confinement(self, domain_id: int) -> None:
         """Before anything arms: no node's DDS socket bound beyond loopback (and the peer
@@ -363,8 +392,6 @@ class Launch:
             self.exit_codes[self.died.name] = self.died.returncode or 0
         if self.client is not None:
             self.client.close()
-        if self.firewall_table:
-            firewall.remove(self.firewall_table)
         if self.lease is not None:
             self.lease.release()
         if self.bag.is_dir():
