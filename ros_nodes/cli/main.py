@@ -30,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
         bag_cmd,
         bags_cmd,
         beam_cmd,
+        campaign_cmd,
         config_cmd,
         console_cmd,
         flutter_cmd,
@@ -64,6 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     bags_cmd.register(sub)
     platform_cmd.register(sub)
     specimen_cmd.register(sub)
+    campaign_cmd.register(sub)
     return parser
 
 

@@ -19,11 +19,9 @@ design.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal
 
-from sim_core.aero.stall import StallLaw
 from sim_core.config.schema import Validated, param
 from sim_core.errors import ConfigError
 from sim_core.structure.beam_config import BeamConfig
@@ -90,16 +88,6 @@ class SpecimenConfig(Validated):
                 f"specimen.stall_angle_deg = {self.stall_angle_deg:g} in magnitude (deg; a wing "
                 "trimmed beyond its stall does not fly)"
             )
-
-    def stall(self) -> StallLaw | None:
-        """The specimen's stall law (None: linear lift)."""
-        if self.stall_angle_deg is None:
-            return None
-        return StallLaw(
-            angle_rad=math.radians(self.stall_angle_deg),
-            post_stall_slope=self.post_stall_lift_slope,
-            trim_angle_rad=math.radians(self.trim_angle_deg),
-        )
 
     @property
     def is_model(self) -> bool:

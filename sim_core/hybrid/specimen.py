@@ -4,9 +4,12 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
+from sim_core.aero.stall import StallLaw
+from sim_core.config.specimen import SpecimenConfig
 from sim_core.model.assembly import Parts, build_parts
 from sim_core.run_config import RunConfig, with_changes
 from sim_core.structure.beam_config import BeamConfig
@@ -85,8 +88,19 @@ def specimen_parts(config: RunConfig, model_parts: Parts | None = None) -> Parts
     if config.specimen.is_model:
         return model_parts or build_parts(config)
     parts = build_parts(specimen_config(config))
-    stall = config.specimen.stall()
+    stall = specimen_stall(config.specimen)
     return parts if stall is None else dataclasses.replace(parts, stall=stall)
+
+
+def specimen_stall(specimen: SpecimenConfig) -> StallLaw | None:
+    """The specimen's stall law (None: linear lift)."""
+    if specimen.stall_angle_deg is None:
+        return None
+    return StallLaw(
+        angle_rad=math.radians(specimen.stall_angle_deg),
+        post_stall_slope=specimen.post_stall_lift_slope,
+        trim_angle_rad=math.radians(specimen.trim_angle_deg),
+    )
 
 
 def still_air(parts: Parts) -> Parts:
