@@ -19,6 +19,15 @@ readable part can be recovered (recover: it was recovered); 3 unreadable: no bag
 header, or no readable message (nothing written)"""
 
 
+EXPORT = """Write a recorded run as one table, one row per loop tick (the platform's measured
+states, by stamp): time_s (from the first tick), stamp_ns, the measured motion, the setpoint and
+the model's target (position, rate and acceleration of heave and pitch; the setpoint of tick k
+is the state wanted at t_(k+1)), the balance wrench (forces in N, moments in N m), each on the row
+of its own stamp (empty/NaN where the bag has none), and the supervisor's state. CSV (one header
+line) or MAT (scipy.io, format 5: a column vector per name, the supervisor's changes as
+state_time_s and state), for MATLAB, Excel or pandas."""
+
+
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     parser = sub.add_parser(
         "bag",
@@ -47,6 +56,18 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     recover.add_argument("--json", action="store_true", help="print both reports as JSON")
     recover.set_defaults(handler=run_recover)
+    export = bag_sub.add_parser(
+        "export",
+        help="write a run as a CSV or MAT table, one row per tick",
+        description=EXPORT,
+        epilog="exit codes: 0 written; 3 no readable bag or no ticks in it",
+    )
+    export.add_argument("bag", type=Path, metavar="RUN", help="run directory, bag or .mcap")
+    export.add_argument("--format", choices=("csv", "mat"), default="csv", help="default csv")
+    export.add_argument(
+        "--out", type=Path, help="file to write (default: RUN/run.csv or RUN/run.mat)"
+    )
+    export.set_defaults(handler=run_export)
 
 
 def run_check(args: argparse.Namespace) -> int:
@@ -67,3 +88,18 @@ def run_recover(args: argparse.Namespace) -> int:
             f" ({copy.n_chunks} chunks, summary and indexes rebuilt)"
         )
     return source.exit_code
+
+
+def run_export(args: argparse.Namespace) -> int:
+    from msgs_py.bag.export import run_table, write_csv, write_mat
+    from sim_core.errors import DataError
+
+    try:
+        table = run_table(args.bag)
+    except (OSError, ValueError) as exc:
+        raise DataError(f"bag export: {exc}") from None
+    base = args.bag if args.bag.is_dir() else args.bag.parent
+    out = args.out if args.out is not None else base / f"run.{args.format}"
+    path = write_mat(table, out) if args.format == "mat" else write_csv(table, out)
+    print(f"wrote {path}: {len(table.stamps_ns)} ticks, {len(table.columns) + 2} columns")
+    return 0
