@@ -423,6 +423,19 @@ def _platform_timing(run: Any) -> dict[str, Any] | None:
     return timing
 
 
+def test_point(config: Any) -> dict[str, Any]:
+    """What a test matrix varies, as the run had it: the airspeed and the gust."""
+    gust = config.gust
+    return {
+        "speed_m_s": config.flight.speed_m_s,
+        "gust": {
+            "kind": str(gust.kind),
+            "amplitude_m_s": gust.amplitude_m_s,
+            "gradient_m": gust.gradient_m,
+        },
+    }
+
+
 def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
     """Summary of a finished :class:`ros_nodes.launcher.Launch`: printed, summary.json, plots."""
     from sim_core.run_config import run_config_text
@@ -442,6 +455,7 @@ def report(run: Any, printer: Any = print) -> dict[str, Any] | None:
         "mode": run.options.mode,
         "clock": run.options.clock,
         "requested_duration_s": run.duration_s,
+        "test_point": test_point(run.config),
         "wall_time_s": wall_time_s(series),
         "final_state": run.state,
         "reason": final_reason(run),

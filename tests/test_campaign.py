@@ -110,6 +110,8 @@ def test_a_lockstep_campaign_interrupted_and_resumed_ends_with_every_point_and_i
         (Path(index["06_speed_m_s-20_amplitude_m_s-0.4"][2]) / "summary.json").read_text()
     )
     assert summary["campaign"]["values"] == {"flight.speed_m_s": 20.0, "gust.amplitude_m_s": 0.4}
+    assert summary["test_point"]["speed_m_s"] == 20.0  # what the nodes ran, not the file's word
+    assert summary["test_point"]["gust"]["amplitude_m_s"] == 0.4
 
     report = run_cli(["campaign", "report", str(matrix), "--out", str(out)], timeout_s=300)
     assert report.returncode == 0, report.stdout + report.stderr
@@ -124,3 +126,25 @@ def test_a_lockstep_campaign_interrupted_and_resumed_ends_with_every_point_and_i
         assert run == pytest.approx(offline, rel=1e-6), row
     for name in ("report.md", "report_flight_speed_m_s.png", "report_gust_amplitude_m_s.png"):
         assert (out / name).stat().st_size > 0, name
+
+
+def test_run_options_set_the_test_point_of_the_config():
+    from ros_nodes.cli.main import build_parser
+    from ros_nodes.cli.run_cmd import _with_test_point
+    from sim_core.run_config import load_run_config
+
+    args = build_parser().parse_args(
+        ["run", "feedback", "--speed", "22", "--amplitude", "0.4", "--gradient", "1.5"]
+    )
+    config = _with_test_point(load_run_config(), args)
+    assert (config.flight.speed_m_s, config.gust.amplitude_m_s, config.gust.gradient_m) == (
+        22.0,
+        0.4,
+        1.5,
+    )
+    untouched = _with_test_point(load_run_config(), build_parser().parse_args(["run", "feedback"]))
+    assert untouched == load_run_config()
+    with pytest.raises(ConfigError, match="speed_m_s"):
+        _with_test_point(
+            load_run_config(), build_parser().parse_args(["run", "feedback", "--speed", "-3"])
+        )

@@ -21,6 +21,7 @@ from sim_core.run.modes import CLOCK_MODES, RUN_MODES, ClockMode, RunMode
 
 if TYPE_CHECKING:
     from ros_nodes.launcher.console_phase import ConsoleOptions
+    from sim_core.run_config import RunConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -47,6 +48,27 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "--duration", type=float, default=None, metavar="S", help="run time (default: config)"
     )
     parser.add_argument("--config", type=Path, default=None, metavar="FILE", help="run config")
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=None,
+        metavar="M_S",
+        help="the test point's airspeed, m/s (the config's flight.speed_m_s otherwise)",
+    )
+    parser.add_argument(
+        "--amplitude",
+        type=float,
+        default=None,
+        metavar="M_S",
+        help="the test point's gust amplitude, m/s (gust.amplitude_m_s)",
+    )
+    parser.add_argument(
+        "--gradient",
+        type=float,
+        default=None,
+        metavar="M",
+        help="the test point's gust gradient H, m (gust.gradient_m)",
+    )
     parser.add_argument(
         "--profile",
         type=Path,
@@ -212,7 +234,7 @@ def handle(args: argparse.Namespace) -> int:
 
     # One validation before anything starts or is written, what `config --check --for run`
     # makes: plausibility, every stage of the loop, and in feedback the envelope.
-    config = load_run_config(args.config)
+    config = _with_test_point(load_run_config(args.config), args)
     source = str(args.config) if args.config else None
     check_run(config, source, envelope=args.mode == RunMode.FEEDBACK)
     if args.profile is not None:
@@ -225,6 +247,43 @@ def handle(args: argparse.Namespace) -> int:
             print(warning, file=sys.stderr, flush=True)
 
     console = _console_options(args)
+    with tempfile.TemporaryDirectory(prefix="hybrid_tunnel_point_") as work:
+        if _test_point(args):  # the nodes (and the report) read the point's own config
+            from sim_core.run_config import run_config_text
+
+            args.config = Path(work) / "run_config.yaml"
+            args.config.write_text(run_config_text(config), encoding="utf-8")
+        return _run_into_new_dir(args, console, say)
+
+
+TEST_POINT = (
+    ("speed", "flight", "speed_m_s"),
+    ("amplitude", "gust", "amplitude_m_s"),
+    ("gradient", "gust", "gradient_m"),
+)
+"""The test-point options: option -> the run config's section and field."""
+
+
+def _test_point(args: argparse.Namespace) -> dict[str, dict[str, float]]:
+    changes: dict[str, dict[str, float]] = {}
+    for option, section, field in TEST_POINT:
+        value = getattr(args, option)
+        if value is not None:
+            changes.setdefault(section, {})[field] = value
+    return changes
+
+
+def _with_test_point(config: RunConfig, args: argparse.Namespace) -> RunConfig:
+    """``config`` at the test point of ``--speed``, ``--amplitude`` and ``--gradient``."""
+    from sim_core.run_config import with_changes
+
+    changes = _test_point(args)
+    return with_changes(config, **changes) if changes else config
+
+
+def _run_into_new_dir(
+    args: argparse.Namespace, console: ConsoleOptions | None, say: Callable[[str], None]
+) -> int:
     new_parent = not args.out.exists()
     run_dir = run_dirs.new_run_dir(args.out, args.mode, args.clock)  # made here, atomically
     try:
