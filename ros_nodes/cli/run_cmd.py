@@ -129,6 +129,15 @@ def _add_network_arguments(parser: argparse.ArgumentParser) -> None:
         "docs/distributed.md); the launcher starts the others and waits for all",
     )
     parser.add_argument(
+        "--external-nodes",
+        default="",
+        metavar="A,B",
+        help="required nodes run outside the launcher on this machine, a real driver in place of "
+        "the simulated one (load_source, motion_platform, aeroelastic_model, ...): not started, "
+        "waited for in the run's domain; the launcher prints the simulated node's command "
+        "(docs/drivers.md)",
+    )
+    parser.add_argument(
         "--transport",
         choices=("confined", "rmw"),
         default="confined",
@@ -332,6 +341,7 @@ def _launch_into(
             peers=tuple(args.peers),
             interface=args.interface,
             remote_nodes=tuple(name for name in args.remote_nodes.split(",") if name),
+            external_nodes=tuple(name for name in args.external_nodes.split(",") if name),
             console=console,
         )
         code = launch(options, say)

@@ -67,6 +67,9 @@ class RunOptions:
     """Distributed run: the network interface the peers are reached over."""
     remote_nodes: tuple[str, ...] = ()
     """Distributed run: required nodes started on the peers (the launcher waits for them)."""
+    external_nodes: tuple[str, ...] = ()
+    """Required nodes this machine runs outside the launcher (a real platform or balance
+    driver, a node started by hand): not started, waited for in the graph (docs/drivers.md)."""
     namespace: str = ""
     """The rig's ROS namespace (``/rig_a``; "" the root): every node, topic and service under it,
     so two rigs share a domain without seeing each other (:func:`~ros_nodes.names.check_namespace`

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import shlex
 import tempfile
 import time
 from collections.abc import Callable
@@ -20,7 +21,7 @@ from ros_nodes.launcher.client import TRANSPORT_VARIABLES, SupervisorClient
 from ros_nodes.launcher.domains import DomainLease, node_environment, reserve_domain_id
 from ros_nodes.launcher.errors import NodeDied, RunError
 from ros_nodes.launcher.params_file import RunOptions, run_params
-from ros_nodes.launcher.processes import NodeProcess, start_node, stop_nodes
+from ros_nodes.launcher.processes import NodeProcess, node_command, start_node, stop_nodes
 from ros_nodes.launcher.transport import (
     Network,
     Transport,
@@ -46,6 +47,22 @@ def _default_out(mode: str, clock: str) -> Path:
 FIDELITY_KEY = "fidelity_root_moment"
 """The model's diagnostics value the run summary's fidelity section needs
 (:func:`sim_core.run.fidelity.fidelity_summary`)."""
+
+
+EXTERNAL_NEVER = (names.SUPERVISOR, names.RECORDER, names.LOCKSTEP)
+"""Nodes a run never leaves to someone else: they run the test, they are not a rig's."""
+
+
+def external_command(name: str, params_file: Path, env: dict[str, str], namespace: str) -> str:
+    """What the launcher prints for an external node: the environment and the command that
+    start the simulated one in the run's domain and transport, which a driver matches."""
+    variables = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", *TRANSPORT_VARIABLES)
+    assignments = [f"{key}={shlex.quote(env[key])}" for key in variables if key in env]
+    command = shlex.join(node_command(name, params_file, namespace))
+    return (
+        f"external node {name}: not started here; waiting for it in the graph. The simulated "
+        f"one would be: {' '.join(assignments)} {command}"
+    )
 
 
 def remove_domain_table(domain_id: int, table: str) -> bool:
@@ -108,6 +125,19 @@ class Launch:
             )
         if options.remote_nodes and not self.network.distributed:
             raise ConfigError("--remote-nodes needs --peers and --interface (a distributed run)")
+        unknown = [node for node in options.external_nodes if node not in self.nodes]
+        if unknown:
+            raise ConfigError(
+                f"--external-nodes {','.join(unknown)}: not nodes of this run (expected some of "
+                f"{', '.join(n for n in self.nodes if n not in EXTERNAL_NEVER)})"
+            )
+        kept = [node for node in options.external_nodes if node in EXTERNAL_NEVER]
+        if kept:
+            raise ConfigError(
+                f"--external-nodes {','.join(kept)}: the launcher's own (the supervisor, the "
+                "recorder and the lockstep clock run the test; drivers replace the load source, "
+                "the platform and the model)"
+            )
         self.processes: list[NodeProcess] = []
         self.lease: DomainLease | None = None
         self.firewall_table = ""
@@ -183,7 +213,8 @@ class Launch:
             domain_id, self._check, transport_env, namespace=options.namespace
         )
         self.bag.parent.mkdir(parents=True, exist_ok=True)
-        local = [n for n in self.nodes if n not in self.options.remote_nodes]
+        outside = (*self.options.remote_nodes, *self.options.external_nodes)
+        local = [n for n in self.nodes if n not in outside]
         order = sorted(local, key=lambda name: name != names.RECORDER)  # the recorder first
         for name in order:
             self.processes.append(
@@ -196,6 +227,8 @@ class Launch:
                     keep_fds=self.lease.fds,
                 )
             )
+        for name in options.external_nodes:
+            self.say(external_command(name, params_file, env, options.namespace))
         try:
             client.spin_until(
                 lambda: not client.missing_nodes(self.nodes), options.graph_timeout_s, "the nodes"
