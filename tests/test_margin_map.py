@@ -210,3 +210,19 @@ def test_an_extra_delay_between_two_loop_periods_is_mapped_between_them(setup) -
     low, mid, high = case["root_moment_normalized_peak_error"]
     assert low < mid < high, (low, mid, high)
     assert all(case["stable"]), case
+
+
+def test_a_margin_map_spread_over_a_dask_cluster_is_the_map_of_one_process(setup) -> None:
+    """Two worker processes of the embedded cluster compute the same map, bit for bit, in the
+    same order (docs/studies.md: results independent of the number of workers)."""
+    from argparse import Namespace
+
+    from ros_nodes.cli.cluster import study_mapper
+
+    config, _, tunnel = setup
+    options = {"tunnel_parts": tunnel, "axes": ("pitch", "heave"), "max_extra_delay_s": 0.003}
+    serial = margin_map(config, [0.0, 0.002], **options)
+    with study_mapper(Namespace(workers=2, scheduler=None)) as (mapper, where):
+        assert where.startswith("study: 2 workers"), where
+        spread = margin_map(config, [0.0, 0.002], mapper=mapper, **options)
+    assert spread == serial

@@ -4,9 +4,12 @@ compensator is not told, per axis, times the specimen's mismatch (sim_core.studi
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
+from ros_nodes.cli.cluster import add_options as add_cluster_options
+from ros_nodes.cli.cluster import study_mapper
 from ros_nodes.cli.common import progress_bar, write_json
 from sim_core.model.assembly import Parts
 from sim_core.run_config import RunConfig
@@ -57,6 +60,7 @@ def _model_error(text: str) -> float:
 
 
 def add_options(parser: argparse.ArgumentParser) -> None:
+    add_cluster_options(parser)
     parser.add_argument(
         "--extra-delays-ms",
         type=_floats,
@@ -119,17 +123,20 @@ def specimens(config: RunConfig, factors: list[float], tunnel: Parts | None = No
 
 
 def run_margin(config: RunConfig, args: argparse.Namespace, out: Path) -> dict[str, Any]:
-    data = margin_map(
-        config,
-        [d / 1000.0 for d in args.extra_delays_ms],
-        specimens=specimens(config, args.specimen_stiffness),
-        axes=args.axes,
-        model_error=args.model_error,
-        tolerance=args.tolerance,
-        resolution_s=args.resolution_ms / 1000.0,
-        max_extra_delay_s=args.max_extra_delay_ms / 1000.0,
-        progress=progress_bar("margin map"),
-    )
+    with study_mapper(args) as (mapper, where):
+        print(where, file=sys.stderr, flush=True)
+        data = margin_map(
+            config,
+            [d / 1000.0 for d in args.extra_delays_ms],
+            specimens=specimens(config, args.specimen_stiffness),
+            axes=args.axes,
+            model_error=args.model_error,
+            tolerance=args.tolerance,
+            resolution_s=args.resolution_ms / 1000.0,
+            max_extra_delay_s=args.max_extra_delay_ms / 1000.0,
+            progress=progress_bar("margin map"),
+            mapper=mapper,
+        )
     files = [out / "margin.json"]
     if not args.no_plots:
         files.append(write_margin_plot(data, out / "margin.png"))

@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from sim_core.loop.assumed_platform import AssumedPlatform
@@ -146,6 +147,65 @@ def stiffer(parts: Parts, factor: float) -> Parts:
     return build_parts(dataclasses.replace(parts.config, wing=wing))
 
 
+Mapper = Callable[[Callable[[Any], Any], Sequence[Any]], Iterable[Any]]
+"""Runs a function over a list of items and yields the results in the items' order: the builtin
+``map`` (one process), or one that spreads them over processes or machines (the command line's
+Dask cluster). Every item is independent and deterministic, so the map does not depend on it."""
+
+
+@dataclass(frozen=True)
+class _Task:
+    """One independent piece of the map: a cell (``extra`` set), or a case's stable-region scan
+    (``kind`` ``scan``) or error margin (``margin``)."""
+
+    kind: str
+    config: RunConfig
+    told: RunConfig
+    parts: Parts
+    specimen: Parts
+    axes: Axes
+    assumed: AssumedPlatform
+    extra: float = 0.0
+    model_error: float = 0.0
+    tolerance: float = DEFAULT_TOLERANCE
+    resolution_s: float = 0.0005
+    max_extra_s: float = 0.03
+
+
+def _run(task: _Task) -> Any:
+    """A task's result: (spectral radius, root-moment error) of a cell, a scan, a margin."""
+    if task.kind == "cell":
+        run = with_unknown_delay(task.config, task.extra, task.axes, task.assumed)
+        delays = [s.delay_s for s in run.platform.servos()]
+        radius = spectral_radius(
+            task.told, task.parts, delays, known=False, tunnel_parts=task.specimen
+        )
+        reference = simulate_freeflight(task.config, task.specimen)
+        result = simulate_hybrid(run, task.parts, reference=reference, tunnel_parts=task.specimen)
+        return radius, root_moment_error(result)
+    if task.kind == "scan":
+        return delay_scan(
+            task.told,
+            task.parts,
+            axes=task.axes,
+            known=False,
+            tunnel_parts=task.specimen,
+            max_delay_s=task.max_extra_s,
+            coarse_step_s=0.005,
+            extra=True,
+        )
+    return error_margin(
+        task.config,
+        task.parts,
+        task.specimen,
+        axes=task.axes,
+        model_error=task.model_error,
+        tolerance=task.tolerance,
+        resolution_s=task.resolution_s,
+        max_extra_s=task.max_extra_s,
+    )
+
+
 def margin_map(
     config: RunConfig,
     extra_delays_s: Sequence[float],
@@ -158,10 +218,12 @@ def margin_map(
     resolution_s: float = 0.0005,
     max_extra_delay_s: float = 0.03,
     progress: Progress | None = None,
+    mapper: Mapper = map,
 ) -> dict[str, Any]:
     """The map of the module docstring: per specimen (``specimens`` by name; default the one
     ``tunnel_parts``, the wing as built when None) and per ``axes``, the cells over
-    ``extra_delays_s``, the stable regions and the error margin."""
+    ``extra_delays_s``, the stable regions and the error margin; every cell, scan and margin an
+    independent task of ``mapper`` (:data:`Mapper`)."""
     parts = build_parts(config)
     if specimens is None:
         tunnel = tunnel_parts or wing_as_built_parts(config)
@@ -170,59 +232,53 @@ def margin_map(
     told = dataclasses.replace(
         config, compensation=dataclasses.replace(config.compensation, assumed_platform=assumed)
     )
-    cases: list[dict[str, Any]] = []
-    total = len(specimens) * len(axes) * (len(extra_delays_s) + 1)
-    done = 0
+    tasks: list[_Task] = []
+    keys: list[tuple[str, Axes]] = []
+
+    def task(kind: str, specimen: Parts, which: Axes, extra: float = 0.0) -> _Task:
+        return _Task(
+            kind,
+            config,
+            told,
+            parts,
+            specimen,
+            which,
+            assumed,
+            extra=extra,
+            model_error=model_error,
+            tolerance=tolerance,
+            resolution_s=resolution_s,
+            max_extra_s=max_extra_delay_s,
+        )
+
     for name, specimen in specimens.items():
-        reference = simulate_freeflight(config, specimen)
         for which in axes:
-            radius, error = [], []
-            for extra in extra_delays_s:
-                run = with_unknown_delay(config, extra, which, assumed)
-                delays = [s.delay_s for s in run.platform.servos()]
-                radius.append(
-                    spectral_radius(told, parts, delays, known=False, tunnel_parts=specimen)
-                )
-                result = simulate_hybrid(run, parts, reference=reference, tunnel_parts=specimen)
-                error.append(root_moment_error(result))
-                done += 1
-                if progress is not None:
-                    progress(done, total)
-            scan = delay_scan(
-                told,
-                parts,
-                axes=which,
-                known=False,
-                tunnel_parts=specimen,
-                max_delay_s=max_extra_delay_s,
-                coarse_step_s=0.005,
-                extra=True,
-            )
-            margin = error_margin(
-                config,
-                parts,
-                specimen,
-                axes=which,
-                model_error=model_error,
-                tolerance=tolerance,
-                resolution_s=resolution_s,
-                max_extra_s=max_extra_delay_s,
-            )
-            done += 1
-            if progress is not None:
-                progress(done, total)
-            cases.append(
-                {
-                    "specimen": name,
-                    "axes": which,
-                    "spectral_radius": radius,
-                    "stable": [r <= 1.0 + GROWTH_TOLERANCE for r in radius],
-                    "root_moment_normalized_peak_error": error,
-                    "stable_regions_s": scan["stable_regions_s"],
-                    "stable_over_scan": scan["stable_over_scan"],
-                    "error_margin": margin,
-                }
-            )
+            keys.append((name, which))
+            tasks += [task("cell", specimen, which, extra) for extra in extra_delays_s]
+            tasks += [task("scan", specimen, which), task("margin", specimen, which)]
+    results = []
+    for result in mapper(_run, tasks):
+        results.append(result)
+        if progress is not None:
+            progress(len(results), len(tasks))
+    cases: list[dict[str, Any]] = []
+    per_case = len(extra_delays_s) + 2
+    for c, (name, which) in enumerate(keys):
+        chunk = results[c * per_case : (c + 1) * per_case]
+        cells, scan, margin = chunk[:-2], chunk[-2], chunk[-1]
+        radius = [r for r, _ in cells]
+        cases.append(
+            {
+                "specimen": name,
+                "axes": which,
+                "spectral_radius": radius,
+                "stable": [r <= 1.0 + GROWTH_TOLERANCE for r in radius],
+                "root_moment_normalized_peak_error": [e for _, e in cells],
+                "stable_regions_s": scan["stable_regions_s"],
+                "stable_over_scan": scan["stable_over_scan"],
+                "error_margin": margin,
+            }
+        )
     return {
         "extra_delay_s": list(extra_delays_s),
         "axes": list(axes),
