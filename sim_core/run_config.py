@@ -92,7 +92,9 @@ class FlightConfig(Validated):
 
 @dataclass(frozen=True)
 class BalanceConfig(Validated):
-    """The simulated balance: bias, seeded white noise and a first-order low-pass per component."""
+    """The balance: the simulated device (bias, seeded white noise, the fixture between it and the
+    wing, its calibration) and its processing into the wrench (calibration, tare, the fixture's
+    inertial tare, a first-order low-pass): sim_core.loop.balance."""
 
     force_noise_std_n: float = param(0.0, description="force noise (std)", unit="N", ge=0)
     moment_noise_std_nm: float = param(0.0, description="moment noise (std)", unit="N m", ge=0)
@@ -100,6 +102,55 @@ class BalanceConfig(Validated):
     moment_bias_nm: float = param(0.0, description="bias added to every moment", unit="N m")
     cutoff_hz: float = param(0.0, description="low-pass cut-off (0: no filter)", unit="Hz", ge=0)
     seed: int = param(1, description="seed of the noise generator", ge=0)
+    calibration: tuple[float, ...] = param(
+        (),
+        description="calibration matrix C, 36 numbers row by row: the wrench [Fx Fy Fz Mx My Mz] "
+        "= C (readings - zero), the readings the balance's six channels; empty: identity "
+        "(the readings are the wrench)",
+    )
+    tare_ticks: int = param(
+        0,
+        description="a tare at rest: the mean of the first this many readings of a run (the "
+        "platform at rest) is the zero; 0: no tare (zero 0)",
+        ge=0,
+    )
+    fixture_mass_kg: float = param(
+        0.0,
+        description="mass of the fixture between the balance and the wing (it moves with the "
+        "platform and loads the balance with its inertia)",
+        unit="kg",
+        ge=0,
+    )
+    fixture_x_m: float = param(
+        0.0, description="the fixture's centre of mass aft of the balance reference point", unit="m"
+    )
+    fixture_iyy_kg_m2: float = param(
+        0.0,
+        description="the fixture's pitch inertia about its centre of mass",
+        unit="kg m^2",
+        ge=0,
+    )
+    fixture_tare: bool = param(
+        True,
+        description="subtract the fixture's inertial load (its mass, centre and inertia above "
+        "times the platform's measured acceleration) from the wrench",
+    )
+
+    def validate(self) -> None:
+        if self.calibration and len(self.calibration) != 36:
+            raise ConfigError(
+                f"balance.calibration: {len(self.calibration)} numbers: expected 36 (a 6 x 6 "
+                "matrix, row by row) or none"
+            )
+        if self.calibration:
+            import numpy as np
+
+            matrix = np.array(self.calibration).reshape(6, 6)
+            if not np.all(np.isfinite(matrix)) or np.linalg.cond(matrix) > 1e12:
+                raise ConfigError(
+                    "balance.calibration: expected a finite, invertible 6 x 6 matrix (condition "
+                    "number at most 1e12)"
+                )
 
 
 @dataclass(frozen=True)

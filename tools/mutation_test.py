@@ -48,6 +48,7 @@ KERNELS: dict[str, tuple[str, tuple[str, ...]]] = {
     "wireguard": ("ros_nodes/launcher/wireguard.py", ("tests/test_wireguard.py",)),
     "stall": ("sim_core/aero/stall.py", ("tests/test_stall.py",)),
     "stall_stepper": ("sim_core/model/stall_stepper.py", ("tests/test_stall.py",)),
+    "balance_processing": ("sim_core/loop/balance.py", ("tests/test_balance_processing.py",)),
 }
 """name: (module to mutate, tests that guard it)."""
 

@@ -6,7 +6,10 @@ loop period: the physical wing sees continuous motion) is driven by the measured
 measures. The balance adds a bias ``b``, seeded white noise ``n_k`` (std per component) and a
 first-order low-pass ``w_k = w_(k-1) + alpha (x_k - w_(k-1))`` with
 ``alpha = 1 - exp(-2 pi f_c T)`` (``f_c`` the cut-off in Hz, ``T`` the loop period in s;
-``alpha = 1``: no filter), ``x_k = y_k + b + n_k``.
+``alpha = 1``: no filter), ``x_k = y_k + b + n_k``. With a calibration, a tare or a fixture
+(:mod:`sim_core.loop.balance`), ``x_k`` plus the fixture's inertial load is what the device's six
+channels read through ``C^{-1}``, and the wrench filtered is the processing's of those readings
+(calibration, tare, inertial tare); without them, ``x_k`` itself.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim_core.aero.gusts import GustField
+from sim_core.loop.balance import BalanceProcessing, device_readings, fixture_load, processes
 from sim_core.loop.tick import KernelStatus, Motion
 from sim_core.model.assembly import WING_INPUTS, Parts, check_step, platform_wing
 from sim_core.model.stall_stepper import cut_stepper
@@ -62,12 +66,15 @@ class LoadSourceKernel:
             else 1.0
         )
         self._rng = np.random.default_rng(balance.seed)
+        self._processing = BalanceProcessing(balance) if processes(balance) else None
         self.reset()
 
     def reset(self) -> None:
         """Wing at rest, balance reading its bias, noise generator restarted from its seed."""
         self._stepper.reset()
         self._rng = np.random.default_rng(self.balance.seed)
+        if self._processing is not None:
+            self._processing.reset()
         self.wrench[:] = self._bias
         self.tip[:] = 0.0
 
@@ -94,6 +101,11 @@ class LoadSourceKernel:
             self._rng.standard_normal(out=self._noise)
             self._noise *= self._noise_std
             self._raw += self._noise
+        if self._processing is not None:  # the device's readings, and the wrench made of them
+            heave_acc, pitch_acc = float(inp[2][0]), float(inp[2][1])
+            self._raw += fixture_load(self.balance, heave_acc, pitch_acc)
+            readings = device_readings(self.balance, self._raw)
+            np.copyto(self._raw, self._processing.step(readings, heave_acc, pitch_acc))
         # First-order low-pass y += alpha (x - y); alpha = 1 is no filter.
         self.wrench += self._alpha * (self._raw - self.wrench)
         return self.wrench, KernelStatus.OK
