@@ -23,24 +23,12 @@ from numpy.typing import NDArray
 
 from msgs_py import topics
 from msgs_py.bag.reader import read_bag
+from msgs_py.topics import WRENCH_COMPONENTS
+from sim_core.model.assembly import ACCELERATIONS, MOTION, RATES
 
-AXES = ("heave_m", "pitch_rad")
-MOTION_COLUMNS = (
-    "heave_m",
-    "pitch_rad",
-    "heave_rate_m_s",
-    "pitch_rate_rad_s",
-    "heave_acc_m_s2",
-    "pitch_acc_rad_s2",
-)
-WRENCH_COLUMNS = (
-    "force_x_n",
-    "force_y_n",
-    "force_z_n",
-    "moment_x_nm",
-    "moment_y_nm",
-    "moment_z_nm",
-)
+MOTION_COLUMNS = (*MOTION, *RATES, *ACCELERATIONS)
+"""A motion's six columns (position, rate, acceleration of heave and pitch), as the model's."""
+WRENCH_COLUMNS = WRENCH_COMPONENTS
 MOTION_TOPICS = {
     topics.PLATFORM_MEASURED: "measured",
     topics.PLATFORM_SETPOINT: "setpoint",
