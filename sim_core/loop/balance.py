@@ -49,7 +49,7 @@ def calibration_matrix(config: BalanceConfig) -> FloatArray:
     """``C`` (6, 6): the config's, or the identity."""
     if not config.calibration:
         return np.eye(6)
-    return np.array(config.calibration, dtype=float).reshape(6, 6)
+    return np.reshape(config.calibration, (6, 6))
 
 
 def fixture_load(
@@ -72,8 +72,9 @@ def device_readings(config: BalanceConfig, load: FloatArray) -> FloatArray:
     """The six channels' readings of a device with the config's calibration under ``load`` (6,):
     ``C^{-1} load``."""
     if not config.calibration:
-        return np.array(load, dtype=float)
-    return np.asarray(np.linalg.solve(calibration_matrix(config), load), dtype=float)
+        return np.array(load)
+    readings: FloatArray = np.linalg.solve(calibration_matrix(config), load)
+    return readings
 
 
 class BalanceProcessing:
