@@ -73,8 +73,7 @@ def device_readings(config: BalanceConfig, load: FloatArray) -> FloatArray:
     ``C^{-1} load``."""
     if not config.calibration:
         return np.array(load)
-    readings: FloatArray = np.linalg.solve(calibration_matrix(config), load)
-    return readings
+    return np.asarray(np.linalg.solve(calibration_matrix(config), load), dtype=np.float64)
 
 
 class BalanceProcessing:
