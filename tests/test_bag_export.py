@@ -4,6 +4,7 @@ an independent reader (rosbags, not the project's MCAP reader) decodes it."""
 from __future__ import annotations
 
 import csv
+import json
 import math
 import subprocess
 import sys
@@ -124,3 +125,56 @@ def test_a_file_that_is_no_bag_is_refused_with_exit_code_3(tmp_path):
     )
     assert done.returncode == 3, done.stderr
     assert "not an MCAP file" in done.stderr, done.stderr
+
+
+def _compare(tmp_path: Path, a: Path, b: Path) -> dict:
+    done = subprocess.run(
+        [
+            *(sys.executable, "-m", "ros_nodes.cli.main", "campaign", "compare", str(a), str(b)),
+            *("--out", str(tmp_path), "--no-plots"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=REPO,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    return json.loads((tmp_path / "compare.json").read_text())
+
+
+def test_a_run_compared_with_itself_differs_nowhere(tmp_path):
+    result = _compare(tmp_path, BAG, BAG)
+    assert result["ticks"]["common"] == result["ticks"]["a"] == result["ticks"]["b"] > 100
+    assert all(d["max_abs_difference"] == 0.0 for d in result["signals"].values())
+
+
+def test_two_runs_differ_by_what_an_independent_reader_finds(tmp_path):
+    other = REPO / "bags" / "feedforward"
+    result = _compare(tmp_path, BAG, other)
+
+    def moments(path: Path) -> dict[float, float]:
+        store = get_typestore(Stores.ROS2_JAZZY)
+        stamps, values = [], {}
+        with Reader(path) as reader:
+            wanted = [
+                c
+                for c in reader.connections
+                if c.topic in ("/platform/measured", "/balance/wrench")
+            ]
+            for connection, _, raw in reader.messages(connections=wanted):
+                message = store.deserialize_cdr(raw, connection.msgtype)
+                stamp = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+                if connection.topic == "/platform/measured":
+                    stamps.append(stamp)
+                elif connection.topic == "/balance/wrench":
+                    values[stamp] = message.wrench.torque.x
+        first = min(stamps)
+        return {round((s - first) / 1000): v for s, v in values.items() if s in set(stamps)}
+
+    a, b = moments(BAG), moments(other)
+    common = sorted(set(a) & set(b))
+    expected = max(abs(a[t] - b[t]) for t in common)
+    got = result["signals"]["balance_moment_x_nm"]["max_abs_difference"]
+    assert got == pytest.approx(expected, rel=1e-12)
+    assert expected > 0

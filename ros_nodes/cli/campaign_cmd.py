@@ -53,6 +53,22 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     )
     report_parser.add_argument("--no-plots", action="store_true", help="only the tables")
     report_parser.set_defaults(handler=_report)
+    compare_parser = commands.add_parser(
+        "compare",
+        help="two runs side by side",
+        description="Two recorded runs (run directories) side by side: their test points, end "
+        "states and figures (summary.json), and per signal (measured motion, balance wrench, "
+        "setpoint) the largest difference on the ticks both have, matched on their time from "
+        "the first measured state; compare.png overlays their root bending moment and heave.",
+        epilog="exit codes: 0 compared; 3 a run that cannot be read",
+    )
+    compare_parser.add_argument("run_a", type=Path, metavar="RUN_A")
+    compare_parser.add_argument("run_b", type=Path, metavar="RUN_B")
+    compare_parser.add_argument(
+        "--out", type=Path, default=Path("."), help="directory for compare.png and compare.json"
+    )
+    compare_parser.add_argument("--no-plots", action="store_true", help="only the table")
+    compare_parser.set_defaults(handler=_compare)
 
 
 def _out(args: argparse.Namespace) -> Path:
@@ -83,4 +99,28 @@ def _report(args: argparse.Namespace) -> int:
         files += write_plots(out, campaign, rows)
     print((out / "report.md").read_text(encoding="utf-8"), end="")
     print("wrote " + ", ".join(str(path) for path in files))
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    import json
+
+    from ros_nodes.run_compare import compare, format_comparison, write_plot
+    from sim_core.errors import DataError
+
+    try:
+        result = compare(args.run_a, args.run_b)
+    except (OSError, ValueError) as exc:
+        raise DataError(f"campaign compare: {exc}") from None
+    for line in format_comparison(result):
+        print(line)
+    args.out.mkdir(parents=True, exist_ok=True)
+    files = []
+    if not args.no_plots:
+        files.append(write_plot(result, args.out / "compare.png"))
+    data = {key: value for key, value in result.items() if not key.startswith("_")}
+    path = args.out / "compare.json"
+    path.write_text(json.dumps(data, indent=2), encoding="utf-8")
+    files.append(path)
+    print("wrote " + ", ".join(str(f) for f in files))
     return 0
