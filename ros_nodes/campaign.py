@@ -140,7 +140,14 @@ def _figure(summary: dict[str, Any], *keys: str) -> Any:
 
 
 def _record(
-    out: Path, campaign: Campaign, point: TestPoint, code: int, *, started: str, wall_s: float
+    out: Path,
+    campaign: Campaign,
+    point: TestPoint,
+    code: int,
+    *,
+    started: str,
+    wall_s: float,
+    interrupted: bool,
 ) -> str:
     """File the point's run in the index (and the point in its summary.json); its state."""
     latest = out / "runs" / point.name / "latest"
@@ -149,6 +156,8 @@ def _record(
     state = EXIT_STATES.get(code)
     if state is None:
         state = "fault" if summary.get("final_state") == "fault" else "failed"
+    if interrupted and state not in COMPLETE:
+        state = "interrupted"  # whatever the run made of it (a signal before its handlers...)
     if run_dir is not None and summary:
         summary["campaign"] = {
             "file": str(campaign.path),
@@ -237,15 +246,26 @@ def run_campaign(
             if state in COMPLETE:
                 printer(f"campaign: point {point.index + 1}/{total} {point.name}: {state}, skipped")
                 continue
+            if interrupted:  # between two points
+                printer("campaign: interrupted; run it again to resume from this point")
+                return 130
             printer(f"campaign: point {point.index + 1}/{total} {point.name}")
             started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
             begin = time.monotonic()
             process = subprocess.Popen(run_command(campaign, point, out), start_new_session=True)
             running[:] = [process]
+            if interrupted:  # a signal came while the run was being started: pass it on
+                process.send_signal(signal.SIGINT)
             code = process.wait()
             running.clear()
             state = _record(
-                out, campaign, point, code, started=started, wall_s=time.monotonic() - begin
+                out,
+                campaign,
+                point,
+                code,
+                started=started,
+                wall_s=time.monotonic() - begin,
+                interrupted=interrupted,
             )
             printer(f"campaign: point {point.name}: {state} (exit {code})")
             if interrupted:

@@ -18,7 +18,7 @@ from tests.ros_harness import run_cli, start_cli, wait_line
 SIX = """\
 mode: feedback
 clock: lockstep
-duration_s: 0.35
+duration_s: 1.5
 vary:
   flight.speed_m_s: [18.0, 20.0]
   gust.amplitude_m_s: [0.2, 0.3, 0.4]
@@ -40,7 +40,7 @@ def test_the_points_are_every_combination_in_the_order_written(tmp_path):
     ]
     last = campaign.points[-1].config
     assert (last.flight.speed_m_s, last.gust.amplitude_m_s) == (20.0, 0.4)
-    assert last.loop.duration_s == 0.35 and campaign.mode == "feedback"
+    assert last.loop.duration_s == 1.5 and campaign.mode == "feedback"
 
 
 @pytest.mark.parametrize(
@@ -79,7 +79,8 @@ def test_a_lockstep_campaign_interrupted_and_resumed_ends_with_every_point_and_i
     process = start_cli(["campaign", "run", str(matrix), "--out", str(out)])
     try:
         wait_line(process, "campaign: point 2/6", 180.0)
-        wait_line(process, "running (", 120.0)  # point 2's nodes run: Ctrl-C mid-point
+        # point 2 runs (1.5 s of loop, a second or more of wall time): Ctrl-C mid-point
+        wait_line(process, "running (", 120.0)
         process.send_signal(signal.SIGINT)
         rest, _ = process.communicate(timeout=120)
     finally:
