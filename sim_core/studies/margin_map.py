@@ -23,11 +23,13 @@ specimens give the mismatch axis of the map). Per specimen and axes:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from sim_core.aero.stall import StallLaw
 from sim_core.loop.assumed_platform import AssumedPlatform
 from sim_core.model.assembly import Parts, build_parts
 from sim_core.run_config import RunConfig
@@ -153,16 +155,25 @@ Mapper = Callable[[Callable[[Any], Any], Sequence[Any]], Iterable[Any]]
 Dask cluster). Every item is independent and deterministic, so the map does not depend on it."""
 
 
+@functools.lru_cache(maxsize=8)
+def _parts(config: RunConfig, stall: StallLaw | None = None) -> Parts:
+    """The parts of ``config`` (with ``stall``), built once per process: a task carries configs,
+    small to send to a worker, and its process builds the parts they make."""
+    parts = build_parts(config)
+    return parts if stall is None else dataclasses.replace(parts, stall=stall)
+
+
 @dataclass(frozen=True)
 class _Task:
     """One independent piece of the map: a cell (``extra`` set), or a case's stable-region scan
-    (``kind`` ``scan``) or error margin (``margin``)."""
+    (``kind`` ``scan``) or error margin (``margin``). It carries configs, not parts
+    (:func:`_parts`)."""
 
     kind: str
     config: RunConfig
     told: RunConfig
-    parts: Parts
-    specimen: Parts
+    specimen_config: RunConfig
+    specimen_stall: StallLaw | None
     axes: Axes
     assumed: AssumedPlatform
     extra: float = 0.0
@@ -174,30 +185,30 @@ class _Task:
 
 def _run(task: _Task) -> Any:
     """A task's result: (spectral radius, root-moment error) of a cell, a scan, a margin."""
+    parts = _parts(task.config)
+    specimen = _parts(task.specimen_config, task.specimen_stall)
     if task.kind == "cell":
         run = with_unknown_delay(task.config, task.extra, task.axes, task.assumed)
         delays = [s.delay_s for s in run.platform.servos()]
-        radius = spectral_radius(
-            task.told, task.parts, delays, known=False, tunnel_parts=task.specimen
-        )
-        reference = simulate_freeflight(task.config, task.specimen)
-        result = simulate_hybrid(run, task.parts, reference=reference, tunnel_parts=task.specimen)
+        radius = spectral_radius(task.told, parts, delays, known=False, tunnel_parts=specimen)
+        reference = simulate_freeflight(task.config, specimen)
+        result = simulate_hybrid(run, parts, reference=reference, tunnel_parts=specimen)
         return radius, root_moment_error(result)
     if task.kind == "scan":
         return delay_scan(
             task.told,
-            task.parts,
+            parts,
             axes=task.axes,
             known=False,
-            tunnel_parts=task.specimen,
+            tunnel_parts=specimen,
             max_delay_s=task.max_extra_s,
             coarse_step_s=0.005,
             extra=True,
         )
     return error_margin(
         task.config,
-        task.parts,
-        task.specimen,
+        parts,
+        specimen,
         axes=task.axes,
         model_error=task.model_error,
         tolerance=task.tolerance,
@@ -224,7 +235,6 @@ def margin_map(
     ``tunnel_parts``, the wing as built when None) and per ``axes``, the cells over
     ``extra_delays_s``, the stable regions and the error margin; every cell, scan and margin an
     independent task of ``mapper`` (:data:`Mapper`)."""
-    parts = build_parts(config)
     if specimens is None:
         tunnel = tunnel_parts or wing_as_built_parts(config)
         specimens = {tunnel.config.wing.name: tunnel}
@@ -240,8 +250,8 @@ def margin_map(
             kind,
             config,
             told,
-            parts,
-            specimen,
+            specimen.config,
+            specimen.stall,
             which,
             assumed,
             extra=extra,
@@ -256,11 +266,15 @@ def margin_map(
             keys.append((name, which))
             tasks += [task("cell", specimen, which, extra) for extra in extra_delays_s]
             tasks += [task("scan", specimen, which), task("margin", specimen, which)]
-    results = []
-    for result in mapper(_run, tasks):
-        results.append(result)
+    # the margins (a bisection of runs each) first: spread over workers, the long tasks go out
+    # before the short cells fill the gaps; the results go back to their tasks' places
+    order = sorted(range(len(tasks)), key=lambda i: tasks[i].kind != "margin")
+    results: list[Any] = [None] * len(tasks)
+    spread = mapper(_run, [tasks[i] for i in order])
+    for done, (i, result) in enumerate(zip(order, spread, strict=True)):
+        results[i] = result
         if progress is not None:
-            progress(len(results), len(tasks))
+            progress(done + 1, len(tasks))
     cases: list[dict[str, Any]] = []
     per_case = len(extra_delays_s) + 2
     for c, (name, which) in enumerate(keys):
