@@ -15,6 +15,7 @@ browser is a skip that says how to install it.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import queue
@@ -24,6 +25,7 @@ import signal
 import subprocess
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -188,6 +190,19 @@ def _launch(playwright: Any, chromium: str) -> Any:
     return playwright.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
 
 
+@contextlib.contextmanager
+def _console_page(chromium: str, url: str) -> Iterator[Any]:
+    """The console's page at ``url`` in a headless Chromium, closed on leaving."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = _launch(playwright, chromium)
+        try:
+            yield _open_page(browser, url)
+        finally:
+            browser.close()
+
+
 def _open_page(browser: Any, url: str) -> Any:
     page = browser.new_page(viewport={"width": 1400, "height": 900})
     page.on("dialog", lambda dialog: dialog.accept())  # arm and start ask for a confirmation
@@ -255,30 +270,23 @@ def _wait_page(page: Any, run: ConsoleRun, condition: str, timeout_s: float, wha
 
 @pytest.mark.timeout(400)
 def test_a_run_armed_and_started_from_the_page_ends_done_with_live_curves(chromium, tmp_path):
-    from playwright.sync_api import sync_playwright
-
     run = ConsoleRun(tmp_path, duration_s=2.0)
-    with sync_playwright() as playwright:
-        browser = _launch(playwright, chromium)
-        try:
-            page = _open_page(browser, run.url)
-            assert page.locator("#estop").is_visible() and page.locator("#estop").is_enabled()
-            assert _press(page, "arm")["ok"]
-            assert _press(page, "start")["ok"]
-            page.wait_for_function("window.consoleStats.samples > 10", timeout=120000)
-            errors_before = page.evaluate("window.consoleStats.errors.length")
-            page.evaluate("socket.send('{not json')")  # bad input mid-run: refused, run unharmed
-            page.evaluate("socket.send(JSON.stringify({type: 'command', command: 'launch'}))")
-            page.wait_for_function(
-                f"window.consoleStats.errors.length >= {errors_before + 2}", timeout=30000
-            )
-            _wait_ended(page, run, 240.0)
-            if os.environ.get(SCREENSHOT_ENV):
-                page.screenshot(path=os.environ[SCREENSHOT_ENV])
-            states = _states_seen(page)
-            live = page.evaluate("live.series.measured_heave_m.filter(v => v !== null).length")
-        finally:
-            browser.close()
+    with _console_page(chromium, run.url) as page:
+        assert page.locator("#estop").is_visible() and page.locator("#estop").is_enabled()
+        assert _press(page, "arm")["ok"]
+        assert _press(page, "start")["ok"]
+        page.wait_for_function("window.consoleStats.samples > 10", timeout=120000)
+        errors_before = page.evaluate("window.consoleStats.errors.length")
+        page.evaluate("socket.send('{not json')")  # bad input mid-run: refused, run unharmed
+        page.evaluate("socket.send(JSON.stringify({type: 'command', command: 'launch'}))")
+        page.wait_for_function(
+            f"window.consoleStats.errors.length >= {errors_before + 2}", timeout=30000
+        )
+        _wait_ended(page, run, 240.0)
+        if os.environ.get(SCREENSHOT_ENV):
+            page.screenshot(path=os.environ[SCREENSHOT_ENV])
+        states = _states_seen(page)
+        live = page.evaluate("live.series.measured_heave_m.filter(v => v !== null).length")
     code = run.finish()
     assert code == 0, "".join(run.output)
     # every transition of the supervisor's state machine reaches the page, none is sampled away
@@ -293,31 +301,22 @@ def test_a_run_armed_and_started_from_the_page_ends_done_with_live_curves(chromi
 
 @pytest.mark.timeout(400)
 def test_e_stop_from_the_page_brakes_within_the_stopping_time(chromium, tmp_path):
-    from playwright.sync_api import sync_playwright
-
     run = ConsoleRun(tmp_path, duration_s=30.0)
-    with sync_playwright() as playwright:
-        browser = _launch(playwright, chromium)
-        try:
-            page = _open_page(browser, run.url)
-            assert _press(page, "arm")["ok"]
-            assert _press(page, "start")["ok"]
-            # in the gust (0.2-0.3 s of run time), when the platform moves
-            page.wait_for_function(
-                "window.consoleStats.samples > 0 && live.t[live.t.length - 1] > 0.25",
-                timeout=120000,
-            )
-            replies_before = page.evaluate("window.consoleStats.replies.length")
-            page.click("#estop")  # no confirmation
-            page.wait_for_function(
-                f"window.consoleStats.replies.length > {replies_before}", timeout=30000
-            )
-            reply = page.evaluate(
-                "window.consoleStats.replies[window.consoleStats.replies.length-1]"
-            )
-            _wait_ended(page, run, 120.0)
-        finally:
-            browser.close()
+    with _console_page(chromium, run.url) as page:
+        assert _press(page, "arm")["ok"]
+        assert _press(page, "start")["ok"]
+        # in the gust (0.2-0.3 s of run time), when the platform moves
+        page.wait_for_function(
+            "window.consoleStats.samples > 0 && live.t[live.t.length - 1] > 0.25",
+            timeout=120000,
+        )
+        replies_before = page.evaluate("window.consoleStats.replies.length")
+        page.click("#estop")  # no confirmation
+        page.wait_for_function(
+            f"window.consoleStats.replies.length > {replies_before}", timeout=30000
+        )
+        reply = page.evaluate("window.consoleStats.replies[window.consoleStats.replies.length-1]")
+        _wait_ended(page, run, 120.0)
     run.finish()
     assert reply["command"] == "estop" and reply["ok"], reply
     brake_ns = next(
@@ -367,54 +366,47 @@ def _summary(run: ConsoleRun) -> dict[str, Any]:
 
 @pytest.mark.timeout(400)
 def test_a_realtime_run_draws_live_curves_on_its_own_time_axis(chromium, tmp_path):
-    from playwright.sync_api import sync_playwright
-
     duration_s = 3.0
     # started as `cmd &` would be (SIGINT ignored from birth): the linger still ends on SIGINT
     run = ConsoleRun(
         tmp_path, duration_s=duration_s, clock="realtime", linger_s=120.0, sigint_ignored=True
     )
-    with sync_playwright() as playwright:
-        browser = _launch(playwright, chromium)
-        try:
-            page = _open_page(browser, run.url)
-            assert page.evaluate("durationS") == duration_s  # the axis follows --duration
-            assert page.locator("#start").is_disabled()  # not armed yet
-            assert _press(page, "arm")["ok"]
-            assert _press(page, "start")["ok"]
-            if os.environ.get(SCREENSHOT_ENV):  # mid-run: the reference drawn ahead of the live
-                page.wait_for_function(
-                    f"live.t.length && live.t[live.t.length - 1] > {0.7 * duration_s}",
-                    timeout=120000,
-                )
-                page.screenshot(path=os.environ[SCREENSHOT_ENV])
-            _wait_ended(page, run, 240.0)
-            page.wait_for_timeout(300)  # the last animation frame
-            points = {name: page.evaluate(_POINTS_ON_AXIS, name) for name in CURVES}
-            stamps = page.evaluate("[live.t[0], live.t[live.t.length - 1]]")
-            # a sample is sent once, when a new one arrived: no stamp twice
-            repeated = page.evaluate("live.stamps.length - new Set(live.stamps).size")
-            received = page.evaluate("window.consoleStats.samples")
-            reference_end = page.evaluate("reference.t_s[reference.t_s.length - 1]")
-            x_range = page.evaluate("[charts.heave.scales.x.min, charts.heave.scales.x.max]")
-            readout = page.locator("#ro-heave").inner_text()
-            states = _states_seen(page)
-            width = page.evaluate("document.documentElement.scrollWidth")
-            # the post-run view in one click: the run's link, once its summary is written
-            run.wait_line(r"console still at", 120.0)
-            _wait_page(
-                page,
-                run,
-                "[...document.querySelectorAll('#runs li')]"
-                ".some(li => li.textContent.includes('done'))",
-                60.0,
-                "the run listed done",
+    with _console_page(chromium, run.url) as page:
+        assert page.evaluate("durationS") == duration_s  # the axis follows --duration
+        assert page.locator("#start").is_disabled()  # not armed yet
+        assert _press(page, "arm")["ok"]
+        assert _press(page, "start")["ok"]
+        if os.environ.get(SCREENSHOT_ENV):  # mid-run: the reference drawn ahead of the live
+            page.wait_for_function(
+                f"live.t.length && live.t[live.t.length - 1] > {0.7 * duration_s}",
+                timeout=120000,
             )
-            page.locator("#runs li", has_text="done").locator("a").first.click()
-            page.wait_for_selector("#run-detail pre", timeout=30000)
-            detail = page.locator("#run-detail pre").inner_text()
-        finally:
-            browser.close()
+            page.screenshot(path=os.environ[SCREENSHOT_ENV])
+        _wait_ended(page, run, 240.0)
+        page.wait_for_timeout(300)  # the last animation frame
+        points = {name: page.evaluate(_POINTS_ON_AXIS, name) for name in CURVES}
+        stamps = page.evaluate("[live.t[0], live.t[live.t.length - 1]]")
+        # a sample is sent once, when a new one arrived: no stamp twice
+        repeated = page.evaluate("live.stamps.length - new Set(live.stamps).size")
+        received = page.evaluate("window.consoleStats.samples")
+        reference_end = page.evaluate("reference.t_s[reference.t_s.length - 1]")
+        x_range = page.evaluate("[charts.heave.scales.x.min, charts.heave.scales.x.max]")
+        readout = page.locator("#ro-heave").inner_text()
+        states = _states_seen(page)
+        width = page.evaluate("document.documentElement.scrollWidth")
+        # the post-run view in one click: the run's link, once its summary is written
+        run.wait_line(r"console still at", 120.0)
+        _wait_page(
+            page,
+            run,
+            "[...document.querySelectorAll('#runs li')]"
+            ".some(li => li.textContent.includes('done'))",
+            60.0,
+            "the run listed done",
+        )
+        page.locator("#runs li", has_text="done").locator("a").first.click()
+        page.wait_for_selector("#run-detail pre", timeout=30000)
+        detail = page.locator("#run-detail pre").inner_text()
     run.process.send_signal(signal.SIGINT)  # the console lingers until Ctrl-C
     assert run.finish(timeout_s=30.0) == 0, "".join(run.output)  # not the 120 s linger
     assert json.loads(detail)["final_state"] == "done"
@@ -444,22 +436,15 @@ def _faulting_config(tmp_path: Path) -> Path:
 
 @pytest.mark.timeout(400)
 def test_a_realtime_run_faulted_on_purpose_shows_fault_and_its_reason(chromium, tmp_path):
-    from playwright.sync_api import sync_playwright
-
     run = ConsoleRun(tmp_path, 5.0, clock="realtime", config=_faulting_config(tmp_path))
-    with sync_playwright() as playwright:
-        browser = _launch(playwright, chromium)
-        try:
-            page = _open_page(browser, run.url)
-            assert _press(page, "arm")["ok"]
-            assert _press(page, "start")["ok"]
-            _wait_page(page, run, "window.consoleStats.ends.length > 0", 120.0, "end with a reason")
-            end = _end_on_page(page, "fault")
-            badge = page.locator("#state").inner_text()
-            shown_reason = page.locator("#reason").inner_text()
-            guard_lamp = page.locator("#lamp-guard").get_attribute("class")
-        finally:
-            browser.close()
+    with _console_page(chromium, run.url) as page:
+        assert _press(page, "arm")["ok"]
+        assert _press(page, "start")["ok"]
+        _wait_page(page, run, "window.consoleStats.ends.length > 0", 120.0, "end with a reason")
+        end = _end_on_page(page, "fault")
+        badge = page.locator("#state").inner_text()
+        shown_reason = page.locator("#reason").inner_text()
+        guard_lamp = page.locator("#lamp-guard").get_attribute("class")
     run.finish()
     summary = _summary(run)
     assert summary["final_state"] == "fault", summary["final_state"]
@@ -470,37 +455,30 @@ def test_a_realtime_run_faulted_on_purpose_shows_fault_and_its_reason(chromium, 
 
 @pytest.mark.timeout(400)
 def test_a_realtime_run_whose_model_node_dies_shows_fault_naming_it(chromium, tmp_path):
-    from playwright.sync_api import sync_playwright
-
     run = ConsoleRun(tmp_path, 30.0, clock="realtime")
-    with sync_playwright() as playwright:
-        browser = _launch(playwright, chromium)
-        try:
-            page = _open_page(browser, run.url)
-            assert _press(page, "arm")["ok"]
-            assert _press(page, "start")["ok"]
-            _wait_page(
-                page,
-                run,
-                "lastState === 'running' && live.t.length > 5 && live.t[live.t.length - 1] > 0.3",
-                120.0,
-                "live samples while running",
-            )
-            model = run.node_pid(names.MODEL)
-            os.kill(model, signal.SIGKILL)
-            _wait_page(page, run, "window.consoleStats.ends.length > 0", 120.0, "end with a reason")
-            end = _end_on_page(page, "fault")
-            # the dead node falls silent: its row and the stale lamp turn red
-            _wait_page(
-                page,
-                run,
-                f"window.consoleStats.stale.some(s => s.stale.includes('{names.MODEL}'))",
-                60.0,
-                "stale model node",
-            )
-            stale_text = page.locator("#stale-text").inner_text()
-        finally:
-            browser.close()
+    with _console_page(chromium, run.url) as page:
+        assert _press(page, "arm")["ok"]
+        assert _press(page, "start")["ok"]
+        _wait_page(
+            page,
+            run,
+            "lastState === 'running' && live.t.length > 5 && live.t[live.t.length - 1] > 0.3",
+            120.0,
+            "live samples while running",
+        )
+        model = run.node_pid(names.MODEL)
+        os.kill(model, signal.SIGKILL)
+        _wait_page(page, run, "window.consoleStats.ends.length > 0", 120.0, "end with a reason")
+        end = _end_on_page(page, "fault")
+        # the dead node falls silent: its row and the stale lamp turn red
+        _wait_page(
+            page,
+            run,
+            f"window.consoleStats.stale.some(s => s.stale.includes('{names.MODEL}'))",
+            60.0,
+            "stale model node",
+        )
+        stale_text = page.locator("#stale-text").inner_text()
     run.finish()
     summary = _summary(run)
     assert summary["final_state"] == "fault"
@@ -513,22 +491,15 @@ def test_a_realtime_run_whose_model_node_dies_shows_fault_naming_it(chromium, tm
 
 @pytest.mark.timeout(400)
 def test_e_stop_from_the_page_in_realtime_shows_estopped_and_its_reason(chromium, tmp_path):
-    from playwright.sync_api import sync_playwright
-
     run = ConsoleRun(tmp_path, 30.0, clock="realtime")
-    with sync_playwright() as playwright:
-        browser = _launch(playwright, chromium)
-        try:
-            page = _open_page(browser, run.url)
-            assert _press(page, "arm")["ok"]
-            assert _press(page, "start")["ok"]
-            page.wait_for_function("window.consoleStats.samples > 5", timeout=120000)
-            page.click("#estop")  # no confirmation
-            _wait_page(page, run, "window.consoleStats.ends.length > 0", 120.0, "end with a reason")
-            end = _end_on_page(page, "estopped")
-            beside = page.locator("#estop-alarm").inner_text()
-        finally:
-            browser.close()
+    with _console_page(chromium, run.url) as page:
+        assert _press(page, "arm")["ok"]
+        assert _press(page, "start")["ok"]
+        page.wait_for_function("window.consoleStats.samples > 5", timeout=120000)
+        page.click("#estop")  # no confirmation
+        _wait_page(page, run, "window.consoleStats.ends.length > 0", 120.0, "end with a reason")
+        end = _end_on_page(page, "estopped")
+        beside = page.locator("#estop-alarm").inner_text()
     run.finish()
     summary = _summary(run)
     assert summary["final_state"] == "estopped"
@@ -538,50 +509,43 @@ def test_e_stop_from_the_page_in_realtime_shows_estopped_and_its_reason(chromium
 
 @pytest.mark.timeout(400)
 def test_a_silent_supervisor_turns_the_page_stale_until_it_is_heard_again(chromium, tmp_path):
-    from playwright.sync_api import sync_playwright
-
     run = ConsoleRun(tmp_path, 2.0, clock="lockstep")
-    with sync_playwright() as playwright:
-        browser = _launch(playwright, chromium)
+    with _console_page(chromium, run.url) as page:
+        _wait_page(
+            page,
+            run,
+            "document.querySelector('#lamp-supervisor').className.includes('ok')",
+            120.0,
+            "supervisor lamp green",
+        )
+        supervisor = run.node_pid(names.SUPERVISOR)
+        before = page.evaluate("window.consoleStats.stale.length")
+        os.kill(supervisor, signal.SIGSTOP)
         try:
-            page = _open_page(browser, run.url)
             _wait_page(
                 page,
                 run,
-                "document.querySelector('#lamp-supervisor').className.includes('ok')",
-                120.0,
-                "supervisor lamp green",
-            )
-            supervisor = run.node_pid(names.SUPERVISOR)
-            before = page.evaluate("window.consoleStats.stale.length")
-            os.kill(supervisor, signal.SIGSTOP)
-            try:
-                _wait_page(
-                    page,
-                    run,
-                    f"window.consoleStats.stale.slice({before})"
-                    ".some(s => s.stale.includes('supervisor'))",
-                    60.0,
-                    "stale supervisor",
-                )
-                badge = page.locator("#state").inner_text()
-                lamp = page.locator("#lamp-supervisor").get_attribute("class")
-                stale_lamp = page.locator("#lamp-stale").get_attribute("class")
-                reason = page.locator("#reason").inner_text()
-            finally:
-                os.kill(supervisor, signal.SIGCONT)
-            _wait_page(
-                page,
-                run,
-                "document.querySelector('#lamp-supervisor').className.includes('ok')",
+                f"window.consoleStats.stale.slice({before})"
+                ".some(s => s.stale.includes('supervisor'))",
                 60.0,
-                "supervisor heard again",
+                "stale supervisor",
             )
-            badge_after = page.locator("#state").inner_text()
-            page.click("#estop")  # end the run from the page
-            _wait_ended(page, run, 120.0)
+            badge = page.locator("#state").inner_text()
+            lamp = page.locator("#lamp-supervisor").get_attribute("class")
+            stale_lamp = page.locator("#lamp-stale").get_attribute("class")
+            reason = page.locator("#reason").inner_text()
         finally:
-            browser.close()
+            os.kill(supervisor, signal.SIGCONT)
+        _wait_page(
+            page,
+            run,
+            "document.querySelector('#lamp-supervisor').className.includes('ok')",
+            60.0,
+            "supervisor heard again",
+        )
+        badge_after = page.locator("#state").inner_text()
+        page.click("#estop")  # end the run from the page
+        _wait_ended(page, run, 120.0)
     run.finish()
     assert badge == "lost", badge
     assert "alarm" in lamp and "alarm" in stale_lamp, (lamp, stale_lamp)
@@ -593,26 +557,19 @@ def test_a_silent_supervisor_turns_the_page_stale_until_it_is_heard_again(chromi
 def test_a_button_pressed_while_disconnected_says_so(chromium, tmp_path):
     """The console process is killed under the page: the page says disconnected, and E-STOP
     (always enabled) says it was not sent; the run goes on and is stopped from the command line."""
-    from playwright.sync_api import sync_playwright
-
     run = ConsoleRun(tmp_path, 2.0, clock="lockstep")
-    with sync_playwright() as playwright:
-        browser = _launch(playwright, chromium)
-        try:
-            page = _open_page(browser, run.url)
-            os.kill(run.node_pid(names.CONSOLE), signal.SIGKILL)
-            _wait_page(
-                page,
-                run,
-                "document.querySelector('#state').textContent === 'disconnected'",
-                60.0,
-                "disconnection",
-            )
-            page.click("#estop")
-            beside = page.locator("#estop-alarm").inner_text()
-            not_sent = page.evaluate("window.consoleStats.notSent")
-        finally:
-            browser.close()
+    with _console_page(chromium, run.url) as page:
+        os.kill(run.node_pid(names.CONSOLE), signal.SIGKILL)
+        _wait_page(
+            page,
+            run,
+            "document.querySelector('#state').textContent === 'disconnected'",
+            60.0,
+            "disconnection",
+        )
+        page.click("#estop")
+        beside = page.locator("#estop-alarm").inner_text()
+        not_sent = page.evaluate("window.consoleStats.notSent")
     run.process.send_signal(signal.SIGINT)
     run.finish()
     assert not_sent == ["estop"]
