@@ -6,8 +6,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +13,8 @@ import pytest
 import scipy.io
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
+
+from tests.ros_harness import run_cli
 
 REPO = Path(__file__).resolve().parent.parent
 BAG = REPO / "bags" / "feedback"
@@ -48,25 +48,7 @@ def _independent() -> dict[str, dict[int, np.ndarray]]:
 
 def _export(tmp_path: Path, fmt: str) -> Path:
     out = tmp_path / f"run.{fmt}"
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "ros_nodes.cli.main",
-            "bag",
-            "export",
-            str(BAG),
-            "--format",
-            fmt,
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=REPO,
-        check=False,
-    )
+    done = run_cli(["bag", "export", str(BAG), "--format", fmt, "--out", str(out)], timeout_s=120)
     assert done.returncode == 0, done.stderr
     return out
 
@@ -115,29 +97,15 @@ def test_the_mat_file_holds_the_same_columns(tmp_path):
 def test_a_file_that_is_no_bag_is_refused_with_exit_code_3(tmp_path):
     bogus = tmp_path / "not_a_bag.mcap"
     bogus.write_bytes(b"hello")
-    done = subprocess.run(
-        [sys.executable, "-m", "ros_nodes.cli.main", "bag", "export", str(bogus)],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        cwd=REPO,
-        check=False,
-    )
+    done = run_cli(["bag", "export", str(bogus)], timeout_s=60)
     assert done.returncode == 3, done.stderr
     assert "not an MCAP file" in done.stderr, done.stderr
 
 
 def _compare(tmp_path: Path, a: Path, b: Path) -> dict:
-    done = subprocess.run(
-        [
-            *(sys.executable, "-m", "ros_nodes.cli.main", "campaign", "compare", str(a), str(b)),
-            *("--out", str(tmp_path), "--no-plots"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=REPO,
-        check=False,
+    done = run_cli(
+        ["campaign", "compare", str(a), str(b), "--out", str(tmp_path), "--no-plots"],
+        timeout_s=120,
     )
     assert done.returncode == 0, done.stderr
     return json.loads((tmp_path / "compare.json").read_text())
