@@ -16,7 +16,7 @@ up), and the load it applies to the balance (balance frame, :mod:`msgs_py.topics
 the **inertial tare** that :class:`BalanceProcessing` subtracts with the measured acceleration of
 the same tick. A real balance driver does the same with its device's readings; the simulated one
 (:class:`sim_core.loop.load_source.LoadSourceKernel`) makes the readings from the wing's wrench,
-the fixture's load, the bias and the noise through ``C^{-1}`` (:func:`device_readings`).
+the fixture's load, the bias and the noise through ``C^{-1}`` (:class:`BalanceDevice`).
 """
 
 from __future__ import annotations
@@ -68,12 +68,19 @@ def fixture_load(
     return load
 
 
-def device_readings(config: BalanceConfig, load: FloatArray) -> FloatArray:
-    """The six channels' readings of a device with the config's calibration under ``load`` (6,):
-    ``C^{-1} load``."""
-    if not config.calibration:
-        return np.array(load)
-    return np.asarray(np.linalg.solve(calibration_matrix(config), load), dtype=np.float64)
+class BalanceDevice:
+    """The simulated device's six channels: the load on the balance (the wing's wrench, bias and
+    noise) plus the fixture's inertial load, read through ``C^{-1}`` (inverted once, here)."""
+
+    def __init__(self, config: BalanceConfig) -> None:
+        self.config = config
+        self._c_inverse = np.linalg.inv(calibration_matrix(config))
+
+    def readings(self, load: FloatArray, heave_acc: float, pitch_acc: float) -> FloatArray:
+        """The readings (6,) under ``load`` (6,) with the platform's accelerations."""
+        total = load + fixture_load(self.config, heave_acc, pitch_acc)
+        readings: FloatArray = self._c_inverse @ total
+        return readings
 
 
 class BalanceProcessing:

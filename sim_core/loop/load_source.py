@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim_core.aero.gusts import GustField
-from sim_core.loop.balance import BalanceProcessing, device_readings, fixture_load, processes
+from sim_core.loop.balance import BalanceDevice, BalanceProcessing, processes
 from sim_core.loop.tick import KernelStatus, Motion
 from sim_core.model.assembly import WING_INPUTS, Parts, check_step, platform_wing
 from sim_core.model.stall_stepper import cut_stepper
@@ -67,6 +67,7 @@ class LoadSourceKernel:
         )
         self._rng = np.random.default_rng(balance.seed)
         self._processing = BalanceProcessing(balance) if processes(balance) else None
+        self._device = BalanceDevice(balance)
         self.reset()
 
     def reset(self) -> None:
@@ -103,8 +104,7 @@ class LoadSourceKernel:
             self._raw += self._noise
         if self._processing is not None:  # the device's readings, and the wrench made of them
             heave_acc, pitch_acc = float(inp[2][0]), float(inp[2][1])
-            self._raw += fixture_load(self.balance, heave_acc, pitch_acc)
-            readings = device_readings(self.balance, self._raw)
+            readings = self._device.readings(self._raw, heave_acc, pitch_acc)
             np.copyto(self._raw, self._processing.step(readings, heave_acc, pitch_acc))
         # First-order low-pass y += alpha (x - y); alpha = 1 is no filter.
         self.wrench += self._alpha * (self._raw - self.wrench)
