@@ -21,9 +21,12 @@ change against the linear model is
 .. math::
 
     \Delta L_i = L'_i\,\big[\sigma(\alpha_0 + \alpha_{e,i}) - \sigma(\alpha_0)
-                  - \alpha_{e,i}\big], \qquad L'_i = c_{l\alpha}\rho U^2 b_i\, dy_i,
+                  - \alpha_{e,i}\big]
+              = L'_i\,\big[\sigma(\alpha_0 + \alpha_{e,i}) - (\alpha_0 + \alpha_{e,i})\big],
+    \qquad L'_i = c_{l\alpha}\rho U^2 b_i\, dy_i,
 
-applied at the strip's quarter chord, where the circulatory lift acts. Below the stall
+(the trim is below the stall, :math:`\sigma(\alpha_0) = \alpha_0`) applied at the strip's
+quarter chord, where the circulatory lift acts. Below the stall
 :math:`\Delta L = 0` and the model is exactly the linear one. This is static stall: no dynamic
 stall vortex, no hysteresis, no separation lag (Leishman, *Principles of Helicopter
 Aerodynamics*, 2nd ed., ch. 9, for what those add); the non-circulatory (apparent-mass) loads are
@@ -86,5 +89,4 @@ class StallLaw:
     def lift_change(self, alpha_e: FloatArray, lift_per_rad: FloatArray) -> FloatArray:
         """Delta L (N) of strips at effective angles ``alpha_e`` (rad) with their L' (N/rad)."""
         total = self.trim_angle_rad + np.asarray(alpha_e)
-        trim = float(self.lift_curve(np.array(self.trim_angle_rad)))
-        return np.asarray(lift_per_rad * (self.lift_curve(total) - trim - alpha_e))
+        return np.asarray(lift_per_rad * (self.lift_curve(total) - total))  # sigma(trim) = trim
