@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from sim_core.aero.stall import ALPHA_PREFIX, LIFT_PREFIX, StallLaw
 from sim_core.errors import ModelError
-from sim_core.model.statespace import DiscreteStepper, StateSpace, discretize
+from sim_core.model.statespace import DiscreteStepper, StateSpace, discretize, run_steps
 
 if TYPE_CHECKING:
     from sim_core.model.assembly import Parts
@@ -118,9 +118,4 @@ def run_stepper(stepper: DiscreteStepper | StallStepper, inputs: FloatArray) -> 
     """Outputs (n_steps, n_outputs) of ``stepper`` from rest driven by ``inputs``
     (n_steps, n_inputs of the linear cut)."""
     stepper.reset()
-    out = np.empty((inputs.shape[0], len(stepper.model.output_names)))
-    for k in range(inputs.shape[0]):
-        if not stepper.step(inputs[k]):
-            raise ModelError(f"state became non-finite at step {k}: the model diverged")
-        out[k] = stepper.output
-    return out
+    return run_steps(stepper, inputs)

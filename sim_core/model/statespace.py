@@ -239,9 +239,16 @@ def simulate(model: StateSpace, inputs: ArrayLike, state0: ArrayLike | None = No
     u = _check_inputs(model, inputs)
     stepper = DiscreteStepper(model)
     stepper.reset(state0)
-    out = np.empty((u.shape[0], len(model.output_names)))
-    for k in range(u.shape[0]):
-        if not stepper.step(u[k]):
+    return run_steps(stepper, u)
+
+
+def run_steps(stepper: Any, inputs: FloatArray) -> FloatArray:
+    """Outputs (n_steps, n_outputs) of ``stepper`` (a :class:`DiscreteStepper`, or one that
+    steps like it: ``step(u) -> bool``, ``output``, ``model``) from its present state, driven by
+    ``inputs`` (n_steps, its inputs); ``ModelError`` naming the step where it diverged."""
+    out = np.empty((inputs.shape[0], len(stepper.model.output_names)))
+    for k in range(inputs.shape[0]):
+        if not stepper.step(inputs[k]):
             raise ModelError(f"state became non-finite at step {k}: the model diverged")
         out[k] = stepper.output
     return out
