@@ -99,20 +99,19 @@ def error_margin(
     checked beyond it, None if none up to ``max_extra_s``), the runs checked and their period."""
     if not resolution_s > 0:
         raise ValueError(f"resolution_s = {resolution_s!r}: expected a number > 0 (s)")
-    unit = resolution_s
     assumed = assumed_platform(config, model_error)
     reference = simulate_freeflight(config, tunnel)
     checked: dict[int, float] = {}  # in units of the resolution
 
     def error(units: int) -> float:
         if units not in checked:
-            run = with_unknown_delay(config, units * unit, axes, assumed)
+            run = with_unknown_delay(config, units * resolution_s, axes, assumed)
             result = simulate_hybrid(run, parts, reference=reference, tunnel_parts=tunnel)
             checked[units] = root_moment_error(result)
         return checked[units]
 
-    step = max(1, round(coarse_step_s / unit))
-    last = round(max_extra_s / unit)
+    step = max(1, round(coarse_step_s / resolution_s))
+    last = round(max_extra_s / resolution_s)
     scan = sorted({*range(0, last, step), last})
     high = next((n for n in scan if error(n) > tolerance), None)
     low: int | None = None
@@ -129,13 +128,13 @@ def error_margin(
     return {
         "axes": axes,
         "tolerance": tolerance,
-        "largest_unknown_delay_s": None if low is None else low * unit,
-        "exceeded_from_s": None if high is None else high * unit,
+        "largest_unknown_delay_s": None if low is None else low * resolution_s,
+        "exceeded_from_s": None if high is None else high * resolution_s,
         "within_scan": high is not None,
-        "scan_max_s": last * unit,
-        "resolution_s": unit,
+        "scan_max_s": last * resolution_s,
+        "resolution_s": resolution_s,
         "loop_period_s": config.loop.period_s,
-        "checked": [[n * unit, checked[n]] for n in sorted(checked)],
+        "checked": [[n * resolution_s, checked[n]] for n in sorted(checked)],
     }
 
 
@@ -161,6 +160,12 @@ def _parts(config: RunConfig, stall: StallLaw | None = None) -> Parts:
     small to send to a worker, and its process builds the parts they make."""
     parts = build_parts(config)
     return parts if stall is None else dataclasses.replace(parts, stall=stall)
+
+
+@functools.lru_cache(maxsize=8)
+def _reference(config: RunConfig, specimen: RunConfig, stall: StallLaw | None) -> RunResult:
+    """The free flight of the specimen every cell of a case is judged by, once per process."""
+    return simulate_freeflight(config, _parts(specimen, stall))
 
 
 @dataclass(frozen=True)
@@ -191,7 +196,7 @@ def _run(task: _Task) -> Any:
         run = with_unknown_delay(task.config, task.extra, task.axes, task.assumed)
         delays = [s.delay_s for s in run.platform.servos()]
         radius = spectral_radius(task.told, parts, delays, known=False, tunnel_parts=specimen)
-        reference = simulate_freeflight(task.config, specimen)
+        reference = _reference(task.config, task.specimen_config, task.specimen_stall)
         result = simulate_hybrid(run, parts, reference=reference, tunnel_parts=specimen)
         return radius, root_moment_error(result)
     if task.kind == "scan":
