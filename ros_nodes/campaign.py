@@ -28,6 +28,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+from ros_nodes.run_dirs import SUMMARY, read_summary, summary_value
 from sim_core.campaign import Campaign, TestPoint
 from sim_core.errors import ConfigError
 from sim_core.run.preflight import check_run
@@ -120,25 +121,6 @@ def _state_of(index: sqlite3.Connection, name: str) -> str | None:
     return None if row is None else str(row[0])
 
 
-def _summary(run_dir: Path | None) -> dict[str, Any]:
-    if run_dir is None:
-        return {}
-    try:
-        data = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return {}
-    return data if isinstance(data, dict) else {}
-
-
-def _figure(summary: dict[str, Any], *keys: str) -> Any:
-    value: Any = summary
-    for key in keys:
-        if not isinstance(value, dict):
-            return None
-        value = value.get(key)
-    return value
-
-
 def _record(
     out: Path,
     campaign: Campaign,
@@ -152,7 +134,7 @@ def _record(
     """File the point's run in the index (and the point in its summary.json); its state."""
     latest = out / "runs" / point.name / "latest"
     run_dir = latest.resolve() if latest.exists() else None
-    summary = _summary(run_dir)
+    summary = read_summary(run_dir)
     state = EXIT_STATES.get(code)
     if state is None:
         state = "fault" if summary.get("final_state") == "fault" else "failed"
@@ -164,7 +146,7 @@ def _record(
             "point": point.name,
             "values": point.values,
         }
-        (run_dir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+        (run_dir / SUMMARY).write_text(json.dumps(summary, indent=2), encoding="utf-8")
     j_metrics = summary.get("j_metrics", {})
     row = (
         point.name,
@@ -177,10 +159,10 @@ def _record(
         wall_s,
         summary.get("final_state"),
         summary.get("reason"),
-        _figure(j_metrics, "peak_root_bending_moment_nm"),
-        _figure(j_metrics, "vs_freeflight_moment_x_nm", "normalized_peak_error"),
-        _figure(summary, "fidelity", "estimated_error", "moment_x_nm"),
-        _figure(summary, "fidelity", "within_tolerance"),
+        summary_value(j_metrics, "peak_root_bending_moment_nm"),
+        summary_value(j_metrics, "vs_freeflight_moment_x_nm", "normalized_peak_error"),
+        summary_value(summary, "fidelity", "estimated_error", "moment_x_nm"),
+        summary_value(summary, "fidelity", "within_tolerance"),
     )
     with open_index(out) as index:
         index.execute(

@@ -8,13 +8,13 @@ their own time from the first measured state (``time_s``), over the ticks both h
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from msgs_py.bag.export import RunTable, run_table
+from ros_nodes.run_dirs import read_summary, summary_value
 
 SIGNALS = (
     "measured_heave_m",
@@ -36,22 +36,6 @@ FIGURES = (
 )
 
 
-def _summary(run: Path) -> dict[str, Any]:
-    try:
-        data = json.loads((run / "summary.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return {}
-    return data if isinstance(data, dict) else {}
-
-
-def _get(data: Any, keys: tuple[str, ...]) -> Any:
-    for key in keys:
-        if not isinstance(data, dict):
-            return None
-        data = data.get(key)
-    return data
-
-
 def _common(a: RunTable, b: RunTable) -> tuple[np.ndarray, np.ndarray]:
     """Row indices of the ticks both runs have, by their time from the first measured state."""
     ta = np.round(a.columns["time_s"] * 1e6).astype(np.int64)  # us: the grid's own resolution
@@ -65,7 +49,7 @@ def compare(run_a: Path, run_b: Path) -> dict[str, Any]:
     (each run's and the common ones) and ``signals`` (name -> largest absolute difference, and
     it over the larger of the two runs' peaks)."""
     a, b = run_table(run_a), run_table(run_b)
-    sa, sb = _summary(run_a), _summary(run_b)
+    sa, sb = read_summary(run_a), read_summary(run_b)
     ia, ib = _common(a, b)
     signals: dict[str, dict[str, float]] = {}
     for name in SIGNALS:
@@ -83,7 +67,9 @@ def compare(run_a: Path, run_b: Path) -> dict[str, Any]:
         }
     return {
         "runs": [str(run_a), str(run_b)],
-        "figures": {".".join(keys): [_get(sa, keys), _get(sb, keys)] for keys in FIGURES},
+        "figures": {
+            ".".join(keys): [summary_value(sa, *keys), summary_value(sb, *keys)] for keys in FIGURES
+        },
         "ticks": {"a": len(a.stamps_ns), "b": len(b.stamps_ns), "common": len(ia)},
         "signals": signals,
         "_tables": (a, b, ia, ib),

@@ -12,9 +12,11 @@ the way a NASTRAN or ROS 2 bag user expects (``ros2 bag record`` names each bag 
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 from sim_core.errors import ConfigError
 
@@ -86,3 +88,27 @@ def point_latest(run_dir: Path) -> Path:
     temporary.symlink_to(run_dir.name)
     os.replace(temporary, link)
     return link
+
+
+SUMMARY = "summary.json"
+"""The run's summary inside its directory (docs/run_summary.md)."""
+
+
+def read_summary(run_dir: Path | None) -> dict[str, Any]:
+    """A run directory's summary.json as a dict; {} when there is none or it does not read."""
+    if run_dir is None:
+        return {}
+    try:
+        data = json.loads((run_dir / SUMMARY).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def summary_value(summary: Any, *keys: str) -> Any:
+    """``summary[k1][k2]...``, None where a key is missing."""
+    for key in keys:
+        if not isinstance(summary, dict):
+            return None
+        summary = summary.get(key)
+    return summary
