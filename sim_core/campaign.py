@@ -31,7 +31,7 @@ from typing import Any
 from sim_core.config.schema import load_yaml
 from sim_core.errors import ConfigError
 from sim_core.run.modes import CLOCK_MODES, RUN_MODES
-from sim_core.run_config import RunConfig, load_run_config, with_changes
+from sim_core.run_config import RunConfig, load_run_config, with_changes, with_fields
 
 KEYS = ("base", "mode", "clock", "duration_s", "vary")
 """The keys of a campaign file."""
@@ -152,12 +152,8 @@ def load_campaign(path: str | Path) -> Campaign:
     for index, combination in enumerate(itertools.product(*(values for _, values in vary))):
         values = {key: value for (key, _), value in zip(vary, combination, strict=True)}
         name = point_name(index, values)
-        changes: dict[str, dict[str, Any]] = {}
-        for key, value in values.items():
-            section, field = key.split(".")
-            changes.setdefault(section, {})[field] = value
         try:
-            config = with_changes(base, **changes)
+            config = with_fields(base, values)
         except ConfigError as exc:
             raise ConfigError(f"{where}: point {name}: {exc}") from None
         points.append(TestPoint(index, name, values, config))

@@ -334,6 +334,16 @@ def with_changes(config: RunConfig, **sections: Mapping[str, Any]) -> RunConfig:
     return dataclasses.replace(config, **replaced)
 
 
+def with_fields(config: RunConfig, values: Mapping[str, Any]) -> RunConfig:
+    """:func:`with_changes` by ``section.field`` names, e.g.
+    ``with_fields(c, {"flight.speed_m_s": 22.0, "gust.amplitude_m_s": 0.4})``."""
+    sections: dict[str, dict[str, Any]] = {}
+    for key, value in values.items():
+        section, field = key.split(".", 1)
+        sections.setdefault(section, {})[field] = value
+    return with_changes(config, **sections) if sections else config
+
+
 def schema_markdown() -> str:
     """The tables of ``docs/run_config.md``, generated from the config classes' metadata."""
     from sim_core.loop.assumed_platform import AssumedAxis, AssumedPlatform

@@ -266,28 +266,22 @@ def handle(args: argparse.Namespace) -> int:
 
 
 TEST_POINT = (
-    ("speed", "flight", "speed_m_s"),
-    ("amplitude", "gust", "amplitude_m_s"),
-    ("gradient", "gust", "gradient_m"),
+    ("speed", "flight.speed_m_s"),
+    ("amplitude", "gust.amplitude_m_s"),
+    ("gradient", "gust.gradient_m"),
 )
-"""The test-point options: option -> the run config's section and field."""
+"""The test-point options: option -> the run config's ``section.field``."""
 
 
-def _test_point(args: argparse.Namespace) -> dict[str, dict[str, float]]:
-    changes: dict[str, dict[str, float]] = {}
-    for option, section, field in TEST_POINT:
-        value = getattr(args, option)
-        if value is not None:
-            changes.setdefault(section, {})[field] = value
-    return changes
+def _test_point(args: argparse.Namespace) -> dict[str, float]:
+    return {key: getattr(args, o) for o, key in TEST_POINT if getattr(args, o) is not None}
 
 
 def _with_test_point(config: RunConfig, args: argparse.Namespace) -> RunConfig:
     """``config`` at the test point of ``--speed``, ``--amplitude`` and ``--gradient``."""
-    from sim_core.run_config import with_changes
+    from sim_core.run_config import with_fields
 
-    changes = _test_point(args)
-    return with_changes(config, **changes) if changes else config
+    return with_fields(config, _test_point(args))
 
 
 def _run_into_new_dir(
