@@ -13,7 +13,6 @@ of a namespaced run (``/rig_a/platform/measured``) is that run's: the namespace 
 from __future__ import annotations
 
 import csv
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from msgs_py import topics
+from msgs_py import convert, topics
 from msgs_py.bag.reader import read_bag
 from msgs_py.topics import WRENCH_COMPONENTS
 from sim_core.model.assembly import ACCELERATIONS, MOTION, RATES
@@ -68,20 +67,9 @@ def _split(topic: str) -> tuple[str, str]:
     return "", topic
 
 
-def _motion(message: Any) -> list[float]:
-    point = message.points[0]
-    values = [*point.positions, *point.velocities, *point.accelerations]
-    return [float(v) for v in values] + [math.nan] * (6 - len(values))
-
-
-def _stamp(message: Any) -> int:
-    stamp = message.header.stamp
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
 def run_table(bag: str | Path) -> RunTable:
     """The table of the bag (a run directory, a bag directory or an ``.mcap``)."""
-    samples: dict[str, dict[int, list[float]]] = {}
+    samples: dict[str, dict[int, NDArray[np.float64]]] = {}
     states: list[tuple[int, str]] = []
     namespace = ""
     for record in read_bag(bag):
@@ -89,8 +77,11 @@ def run_table(bag: str | Path) -> RunTable:
         if name in MOTION_TOPICS or name == topics.BALANCE_WRENCH:
             namespace = namespace or space
             message = record.message
-            values = _motion(message) if name in MOTION_TOPICS else _wrench(message)
-            samples.setdefault(name, {})[_stamp(message)] = values  # a re-send: the same
+            if name in MOTION_TOPICS:
+                values = convert.joint_trajectory_from_msg(message).ravel()  # (p, v, a) x axes
+            else:
+                values = convert.wrench_from_msg(message, frame_id=None)
+            samples.setdefault(name, {})[convert.header_stamp_ns(message)] = values  # re-sent
         elif name == topics.SUPERVISOR_STATE:
             state = str(record.message.data)
             if not states or states[-1][1] != state:
@@ -105,16 +96,11 @@ def run_table(bag: str | Path) -> RunTable:
         if by_stamp is None:
             continue
         names = WRENCH_COLUMNS if name == topics.BALANCE_WRENCH else MOTION_COLUMNS
-        nan = [math.nan] * len(names)
+        nan = np.full(len(names), np.nan)
         block = np.array([by_stamp.get(int(s), nan) for s in stamps], dtype=float)
         for j, column in enumerate(names):
             columns[f"{prefix}_{column}"] = block[:, j]
     return RunTable(stamps, columns, states, namespace)
-
-
-def _wrench(message: Any) -> list[float]:
-    w = message.wrench
-    return [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]
 
 
 def write_csv(table: RunTable, path: Path) -> Path:
